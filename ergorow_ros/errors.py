@@ -1,0 +1,31 @@
+"""Exception hierarchy: every error this package raises derives from :class:`ErgorowError`."""
+
+
+class ErgorowError(Exception):
+    """Root of all ergorow_ros errors."""
+
+
+class ParameterError(ErgorowError, ValueError):
+    """A model, estimator or node parameter is invalid; the message names the field."""
+
+    def __init__(self, field: str, value: object, requirement: str) -> None:
+        self.field = field
+        self.value = value
+        super().__init__(f'{field} {requirement}, got {value!r}')
+
+
+class ShapeError(ErgorowError, ValueError):
+    """An array argument has the wrong shape; the message gives expected and actual shapes."""
+
+    def __init__(self, name: str, expected: str, actual: tuple[int, ...]) -> None:
+        self.name = name
+        super().__init__(f'{name} must have shape {expected}, got {actual!r}')
+
+
+class BagError(ErgorowError):
+    """A bag cannot be read or written; the message names the file and the reason."""
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = path
+        self.reason = reason
+        super().__init__(f'{path}: {reason}')

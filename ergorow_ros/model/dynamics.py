@@ -1,0 +1,245 @@
+r"""Equations of motion (1)-(5) of the paper: the ``paper`` torque formulation.
+
+.. math::
+
+    I(q)\ddot q = B(q, \dot q) + C(q) + Q_{ext} + A T, \qquad
+    T = A^{-1} (I(q)\ddot q - B(q, \dot q) - C(q) - Q_{ext})
+
+with the appendix inertia matrix I, the Christoffel vector B (derived from I, section 2.2),
+gravity C(q) (appendix) and the external term Q_ext of equation (4). A is the map
+F1 = T1 - T2, ..., F5 = T5 - T7, F6 = T6 - T8, F7 = T7, F8 = T8 of equation (4); the
+matrix printed in (5) shows row 7 as (..., 0, 1, 1), which contradicts equation (4), whose
+other rows it agrees with: we follow equation (4), T7 = F7.
+
+Shapes: ``q, qd, qdd`` are ``(..., 8)``, forces ``(...)``; everything broadcasts.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+import numpy as np
+
+from ergorow_ros.errors import ParameterError, ShapeError
+from ergorow_ros.model._generated import coriolis_vector
+from ergorow_ros.model.inertia import inertia_entries
+from ergorow_ros.model.kinematics import check_q, hand_position
+from ergorow_ros.model.params import SegmentParams, paper_params
+
+A = np.array([
+    [1, -1, 0, 0, 0, 0, 0, 0],
+    [0, 1, -1, 0, 0, 0, 0, 0],
+    [0, 0, 1, -1, 0, 0, 0, 0],
+    [0, 0, 0, 1, -1, 0, 0, 0],
+    [0, 0, 0, 0, 1, 0, -1, 0],
+    [0, 0, 0, 0, 0, 1, 0, -1],
+    [0, 0, 0, 0, 0, 0, 1, 0],
+    [0, 0, 0, 0, 0, 0, 0, 1],
+], dtype=float)
+"""Joint-torque map of equation (4): F = A T + Q_ext."""
+
+A_INV = np.array([
+    [1, 1, 1, 1, 1, 0, 1, 0],
+    [0, 1, 1, 1, 1, 0, 1, 0],
+    [0, 0, 1, 1, 1, 0, 1, 0],
+    [0, 0, 0, 1, 1, 0, 1, 0],
+    [0, 0, 0, 0, 1, 0, 1, 0],
+    [0, 0, 0, 0, 0, 1, 0, 1],
+    [0, 0, 0, 0, 0, 0, 1, 0],
+    [0, 0, 0, 0, 0, 0, 0, 1],
+], dtype=float)
+"""Inverse of :data:`A` (equation 5 with row 7 corrected to follow equation 4)."""
+
+TORQUE_NAMES: tuple[str, ...] = (
+    'ankle_x', 'knee_x', 'lumbosacral_x', 'thoracolumbar_x',
+    'shoulder_x', 'shoulder_z', 'elbow_x', 'elbow_z',
+)
+"""Names of T1..T8 on the ``joint_torques`` topic."""
+
+SAGITTAL_DOFS = np.array([0, 1, 2, 3, 4, 6])
+"""Indices of q1..q5 and q7: the coordinates of the 2D (sagittal) representation."""
+
+
+class Representation(StrEnum):
+    """Segment representation of the paper: full 3D arms or sagittal 2D (q6 = q8 = 0)."""
+
+    THREE_D = '3d'
+    TWO_D = '2d'
+
+
+def _params(params: SegmentParams | None) -> SegmentParams:
+    return paper_params() if params is None else params
+
+
+def inertia_matrix(q: np.ndarray, params: SegmentParams | None = None) -> np.ndarray:
+    """Symmetric positive definite inertia matrix I(q) of the appendix, shape ``(..., 8, 8)``."""
+    q = check_q(q)
+    p = _params(params)
+    qs = [q[..., k] for k in range(8)]
+    entries = inertia_entries(qs, p.m, p.r, p.l, p.inertia, np.sin, np.cos)
+    out = np.zeros((*q.shape, 8))
+    for (i, j), value in entries.items():
+        out[..., i - 1, j - 1] = value
+        out[..., j - 1, i - 1] = value
+    return out
+
+
+def coriolis(q: np.ndarray, qd: np.ndarray,
+             params: SegmentParams | None = None) -> np.ndarray:
+    """Coriolis/centrifugal vector B(q, qd), shape ``(..., 8)``.
+
+    B_k = - sum_ij qd_i (dI_ik/dq_j - 1/2 dI_ij/dq_k) qd_j (section 2.2), evaluated by code
+    generated symbolically from :func:`inertia_matrix` (no numerical differentiation).
+    """
+    q, qd = check_q(q), check_q(qd, 'qd')
+    p = _params(params)
+    return coriolis_vector(q, qd, p.m, p.r, p.l)
+
+
+def gravity(q: np.ndarray, params: SegmentParams | None = None) -> np.ndarray:
+    """Gravity vector C(q) = -[sum_i m_i g dz_i/dq_k]_k of the appendix, shape ``(..., 8)``."""
+    q = check_q(q)
+    p = _params(params)
+    m1, m2, m3, m4, m5, m6 = p.m
+    r1, r2, r3, r4, r5, r6 = p.r
+    l1, _, l3, l4, l5, _ = p.l
+    g = p.g
+    c, s = np.cos(q), np.sin(q)
+    zero = np.zeros(q.shape[:-1])
+    return np.stack([
+        -(m1 * r1 + m2 * l1) * g * c[..., 0],
+        m2 * r2 * g * c[..., 1],
+        -(m3 * r3 + (m4 + m5 + m6) * l3) * g * c[..., 2],
+        -(m4 * r4 + (m5 + m6) * l4) * g * c[..., 3],
+        -(m5 * r5 + m6 * l5) * g * s[..., 4],
+        zero,
+        -m6 * r6 * g * s[..., 6],
+        zero,
+    ], axis=-1)
+
+
+def _force(value: np.ndarray | float, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    value = np.asarray(value, dtype=float)
+    try:
+        return np.broadcast_to(value, shape)
+    except ValueError:
+        raise ShapeError(name, f'{shape} (or broadcastable)', value.shape) from None
+
+
+def external_term(q: np.ndarray, seat_fz: np.ndarray | float, handle_fy: np.ndarray | float,
+                  handle_fz: np.ndarray | float,
+                  params: SegmentParams | None = None) -> np.ndarray:
+    """External generalised-force term Q_ext of equation (4), shape ``(..., 8)``.
+
+    Q_ext = [0, -d F_seat, d F_seat, 0, 0, 0, y7 F7z - z7 F7y, 0] with
+    d = l2 cos q2 - l1 cos q1 and the hand (x7, y7, z7) from the forward kinematics.
+    ``seat_fz`` is the vertical seat force on the ischia, ``handle_fy``, ``handle_fz`` the
+    force of the handle on the two hands (F7y < 0 while pulling), all in N.
+    """
+    q = check_q(q)
+    p = _params(params)
+    shape = q.shape[:-1]
+    fs = _force(seat_fz, 'seat_fz', shape)
+    fy = _force(handle_fy, 'handle_fy', shape)
+    fz = _force(handle_fz, 'handle_fz', shape)
+    d = p.l[1] * np.cos(q[..., 1]) - p.l[0] * np.cos(q[..., 0])
+    hand = hand_position(q, p)
+    zero = np.zeros(shape)
+    return np.stack([zero, -d * fs, d * fs, zero, zero, zero,
+                     hand[..., 1] * fz - hand[..., 2] * fy, zero], axis=-1)
+
+
+def _broadcast_states(*arrays: tuple[np.ndarray, str]) -> list[np.ndarray]:
+    checked = [check_q(a, name) for a, name in arrays]
+    try:
+        shape = np.broadcast_shapes(*(a.shape for a in checked))
+    except ValueError:
+        names = ', '.join(name for _, name in arrays)
+        raise ShapeError(names, 'broadcastable to one (..., 8)',
+                         tuple(a.shape for a in checked)) from None
+    return [np.broadcast_to(a, shape) for a in checked]
+
+
+def _sagittal(q: np.ndarray) -> np.ndarray:
+    out = np.array(q, dtype=float, copy=True)
+    out[..., [5, 7]] = 0.0
+    return out
+
+
+def generalized_forces(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                       params: SegmentParams | None = None) -> np.ndarray:
+    """Left-hand side of equation (4): F = I(q) qdd - B(q, qd) - C(q), shape ``(..., 8)``."""
+    q, qd, qdd = _broadcast_states((q, 'q'), (qd, 'qd'), (qdd, 'qdd'))
+    p = _params(params)
+    inertial = np.einsum('...ij,...j->...i', inertia_matrix(q, p), qdd)
+    return inertial - coriolis(q, qd, p) - gravity(q, p)
+
+
+def paper_torques(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                  seat_fz: np.ndarray | float, handle_fy: np.ndarray | float,
+                  handle_fz: np.ndarray | float, params: SegmentParams | None = None,
+                  representation: Representation | str = Representation.THREE_D
+                  ) -> np.ndarray:
+    """Joint torques T1..T8 of the paper's inverse dynamics, equation (5), in N m.
+
+    Parameters
+    ----------
+    q, qd, qdd : (..., 8) generalised coordinates (rad), rates (rad/s), accelerations
+        (rad/s^2).
+    seat_fz, handle_fy, handle_fz : (...) seat force F_seat and handle force (F7y, F7z) in N.
+    params : segment parameters; default Tables 1 and 2 with g = 9.81 m/s^2.
+    representation : ``'3d'`` (default) or ``'2d'``; the sagittal representation sets
+        q6 = q8 = 0 with their rates and accelerations, keeps the six sagittal equations and
+        reports T6 = T8 = 0.
+
+    Returns
+    -------
+    (..., 8) array T1 ankle, T2 knee, T3 lumbo-sacral, T4 thoraco-lumbar, T5 shoulder (x),
+    T6 shoulder (z), T7 elbow (x), T8 elbow (z).
+
+    Examples
+    --------
+    At rest with the forearms hanging vertically (q7 = 0) and no external force, the
+    forearms' weight has no moment about the elbow, so T7 vanishes:
+
+    >>> import numpy as np
+    >>> q = np.radians([118.2, 73.4, 75.8, 75.8, 0.0, 0.0, 0.0, 0.0])
+    >>> T = paper_torques(q, np.zeros(8), np.zeros(8), 0.0, 0.0, 0.0)
+    >>> bool(abs(T[6]) < 1e-12)
+    True
+
+    """
+    q, qd, qdd = _broadcast_states((q, 'q'), (qd, 'qd'), (qdd, 'qdd'))
+    p = _params(params)
+    rep = Representation(representation)
+    if rep is Representation.TWO_D:
+        q, qd, qdd = _sagittal(q), _sagittal(qd), _sagittal(qdd)
+    F = generalized_forces(q, qd, qdd, p) - external_term(q, seat_fz, handle_fy, handle_fz, p)
+    T = F @ A_INV.T
+    if rep is Representation.TWO_D:
+        T[..., [5, 7]] = 0.0
+    return T
+
+
+def forward_dynamics(q: np.ndarray, qd: np.ndarray, torques: np.ndarray,
+                     seat_fz: np.ndarray | float, handle_fy: np.ndarray | float,
+                     handle_fz: np.ndarray | float,
+                     params: SegmentParams | None = None) -> np.ndarray:
+    """Accelerations from torques, equation (1): qdd = I^-1 (B + C + Q_ext + A T).
+
+    The inverse of :func:`paper_torques` (3D representation), shape ``(..., 8)``.
+    """
+    q, qd, torques = _broadcast_states((q, 'q'), (qd, 'qd'), (torques, 'torques'))
+    p = _params(params)
+    rhs = (coriolis(q, qd, p) + gravity(q, p)
+           + external_term(q, seat_fz, handle_fy, handle_fz, p) + torques @ A.T)
+    return np.linalg.solve(inertia_matrix(q, p), rhs[..., None])[..., 0]
+
+
+def check_representation(value: str) -> Representation:
+    """Parse a representation name, raising :class:`ParameterError` for unknown ones."""
+    try:
+        return Representation(value)
+    except ValueError:
+        raise ParameterError('representation', value,
+                             f'must be one of {[r.value for r in Representation]}') from None

@@ -1,0 +1,132 @@
+"""Forward kinematics of the rower in the ``ergometer`` frame (paper section 2.1).
+
+Frame: origin at the ankle, x lateral (right), y antero-posterior (towards the flywheel),
+z up. Generalised coordinates ``q`` have shape ``(..., 8)``: q1..q4 absolute sagittal angles
+of shank, thigh, pelvis and head-trunk; (q5, q6) and (q7, q8) polar/azimuth angles of the
+upper arm and forearm, the polar angle measured from the downward vertical.
+Every function is vectorised over the leading sample dimensions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ergorow_ros.errors import ShapeError
+from ergorow_ros.model.params import SegmentParams
+
+JOINTS: tuple[str, ...] = ('ankle', 'knee', 'hip', 'lumbar', 'shoulder', 'elbow', 'hand')
+"""Joint points returned by :func:`joint_positions` (right arm), in chain order."""
+
+
+def check_q(q: np.ndarray, name: str = 'q') -> np.ndarray:
+    """Return ``q`` as a float array of shape ``(..., 8)`` or raise :class:`ShapeError`."""
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 0 or q.shape[-1] != 8:
+        raise ShapeError(name, '(..., 8)', q.shape)
+    return q
+
+
+def shoulder_position(q: np.ndarray, p: SegmentParams) -> np.ndarray:
+    """Shoulder point (0, Y4, Z4) of equation (7), shape ``(..., 3)``."""
+    q = check_q(q)
+    l1, l2, l3, l4 = p.l[:4]
+    c, s = np.cos(q[..., :4]), np.sin(q[..., :4])
+    Y4 = l1 * c[..., 0] - l2 * c[..., 1] + l3 * c[..., 2] + l4 * c[..., 3]
+    Z4 = l3 * s[..., 2] + l4 * s[..., 3]
+    return np.stack([np.zeros_like(Y4), Y4, Z4], axis=-1)
+
+
+def spherical_direction(polar: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
+    """Unit vector (sin p sin a, sin p cos a, -cos p) of an arm segment, shape ``(..., 3)``."""
+    sp = np.sin(polar)
+    return np.stack([sp * np.sin(azimuth), sp * np.cos(azimuth), -np.cos(polar)], axis=-1)
+
+
+def joint_positions(q: np.ndarray, p: SegmentParams) -> np.ndarray:
+    """Joint points ankle, knee, hip, lumbar, shoulder, elbow, hand (right arm).
+
+    The hip is at z = 0 (the seat constraint l1 sin q1 = l2 sin q2 of section 2.1), as in the
+    seat-simplified equation (2); the elbow is ``shoulder + l5 u(q5, q6)`` and the hand
+    ``elbow + l6 u(q7, q8)``. The left arm is the mirror image x -> -x.
+
+    Returns
+    -------
+    (..., 7, 3) array in m, ordered as :data:`JOINTS`.
+
+    """
+    q = check_q(q)
+    l1, l2, l3 = p.l[:3]
+    c, s = np.cos(q[..., :3]), np.sin(q[..., :3])
+    zero = np.zeros(q.shape[:-1])
+    ankle = np.stack([zero, zero, zero], axis=-1)
+    knee = np.stack([zero, l1 * c[..., 0], l1 * s[..., 0]], axis=-1)
+    hip = np.stack([zero, l1 * c[..., 0] - l2 * c[..., 1], zero], axis=-1)
+    lumbar = hip + l3 * np.stack([zero, c[..., 2], s[..., 2]], axis=-1)
+    shoulder = shoulder_position(q, p)
+    elbow = shoulder + p.l[4] * spherical_direction(q[..., 4], q[..., 5])
+    hand = elbow + p.l[5] * spherical_direction(q[..., 6], q[..., 7])
+    return np.stack([ankle, knee, hip, lumbar, shoulder, elbow, hand], axis=-2)
+
+
+def hand_position(q: np.ndarray, p: SegmentParams) -> np.ndarray:
+    """Hand/handle point (x7, y7, z7) from the forward kinematics, shape ``(..., 3)``."""
+    q = check_q(q)
+    elbow = shoulder_position(q, p) + p.l[4] * spherical_direction(q[..., 4], q[..., 5])
+    return elbow + p.l[5] * spherical_direction(q[..., 6], q[..., 7])
+
+
+def com_positions(q: np.ndarray, p: SegmentParams) -> np.ndarray:
+    """Centres of mass (x_i, y_i, z_i), i = 1..6, exactly as printed in equation (2).
+
+    Note z3 = r3 sin q3 and z4 = l3 sin q3 + r4 sin q4: the seat keeps the hip at z = 0.
+    The arms are the right ones; the left CoMs are (-x_i, y_i, z_i).
+
+    Returns
+    -------
+    (..., 6, 3) array in m.
+
+    """
+    q = check_q(q)
+    l1, l2, l3, l4, l5, _ = p.l
+    r1, r2, r3, r4, r5, r6 = p.r
+    c, s = np.cos(q), np.sin(q)
+    hip_y = l1 * c[..., 0] - l2 * c[..., 1]
+    Y4 = hip_y + l3 * c[..., 2] + l4 * c[..., 3]
+    Z4 = l3 * s[..., 2] + l4 * s[..., 3]
+    zero = np.zeros(q.shape[:-1])
+    x5 = r5 * s[..., 4] * s[..., 5]
+    x6 = l5 * s[..., 4] * s[..., 5] + r6 * s[..., 6] * s[..., 7]
+    com = [
+        (zero, r1 * c[..., 0], r1 * s[..., 0]),
+        (zero, l1 * c[..., 0] - r2 * c[..., 1], l1 * s[..., 0] - r2 * s[..., 1]),
+        (zero, hip_y + r3 * c[..., 2], r3 * s[..., 2]),
+        (zero, hip_y + l3 * c[..., 2] + r4 * c[..., 3], l3 * s[..., 2] + r4 * s[..., 3]),
+        (x5, Y4 + r5 * s[..., 4] * c[..., 5], Z4 - r5 * c[..., 4]),
+        (x6, Y4 + l5 * s[..., 4] * c[..., 5] + r6 * s[..., 6] * c[..., 7],
+         Z4 - l5 * c[..., 4] - r6 * c[..., 6]),
+    ]
+    return np.stack([np.stack(xyz, axis=-1) for xyz in com], axis=-2)
+
+
+def hip_constraint_residual(q: np.ndarray, p: SegmentParams) -> np.ndarray:
+    """Seat constraint residual ``l1 sin q1 - l2 sin q2`` in m (zero when the hip is on z = 0)."""
+    q = check_q(q)
+    return p.l[0] * np.sin(q[..., 0]) - p.l[1] * np.sin(q[..., 1])
+
+
+def sagittal_points(q: np.ndarray, p: SegmentParams) -> np.ndarray:
+    """The 2D (sagittal) representation: joint points projected on the (y, z) plane.
+
+    Returns
+    -------
+    (..., 7, 2) array in m, ordered as :data:`JOINTS`.
+
+    """
+    return joint_positions(q, p)[..., 1:]
+
+
+def mirror_left(points: np.ndarray) -> np.ndarray:
+    """Mirror right-side points (..., 3) to the left arm (x -> -x), for the 3D representation."""
+    out = np.array(points, dtype=float, copy=True)
+    out[..., 0] *= -1.0
+    return out

@@ -1,0 +1,1 @@
+"""Stream pipeline: multi-rate synchronisation, estimation and inverse dynamics, no ROS."""

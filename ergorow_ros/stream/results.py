@@ -1,0 +1,56 @@
+"""Result container shared by the pipeline, the node, the bag writer and the Rerun logger."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Results:
+    """Pipeline output for ``N`` kinematic samples, time on axis 0.
+
+    Every row describes the kinematic sample stamped ``stamp_ns`` (ns since the epoch of the
+    sensor clock), never the time it was computed.
+
+    Attributes
+    ----------
+    stamp_ns : (N,) int64 stamps of the kinematic samples.
+    q, qd, qdd : (N, 8) filtered generalised coordinates, rates and accelerations.
+    seat_fz, handle_fy, handle_fz : (N,) forces in N, filtered like the kinematics and
+        evaluated at the kinematic stamps.
+    torques : (N, 8) paper torques T1..T8 in N m (equation 5).
+    moments : (N, 6, 3) Newton-Euler net joint moments in N m (ankle, knee, hip, lumbar,
+        shoulder, elbow), or an empty (N, 0, 3) array when not computed.
+
+    """
+
+    stamp_ns: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    seat_fz: np.ndarray
+    handle_fy: np.ndarray
+    handle_fz: np.ndarray
+    torques: np.ndarray
+    moments: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+
+    def __len__(self) -> int:
+        return int(self.stamp_ns.shape[0])
+
+    @classmethod
+    def empty(cls) -> Results:
+        """Return a result with no rows."""
+        z8 = np.zeros((0, 8))
+        z = np.zeros(0)
+        return cls(np.zeros(0, dtype=np.int64), z8, z8, z8, z, z, z, z8, np.zeros((0, 0, 3)))
+
+    @classmethod
+    def concatenate(cls, parts: list[Results]) -> Results:
+        """Join results in time order (rows of ``parts`` are appended)."""
+        parts = [p for p in parts if len(p)]
+        if not parts:
+            return cls.empty()
+        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
+                      for f in fields(cls)})
