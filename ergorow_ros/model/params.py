@@ -31,7 +31,7 @@ INERTIA_NAMES: tuple[str, ...] = (
 """Names of I1..I8 (Tables 1 and 2): one per generalised coordinate q1..q8."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SegmentParams:
     """Constant model data: masses, lengths, centre-of-mass distances and inertias.
 
@@ -76,6 +76,16 @@ class SegmentParams:
             raise ParameterError('g', self.g, 'must be finite and non-negative')
         if not math.isfinite(self.foot_angle):
             raise ParameterError('foot_angle', self.foot_angle, 'must be finite')
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, SegmentParams):
+            return NotImplemented
+        return (all(np.array_equal(getattr(self, a), getattr(other, a))
+                    for a in ('m', 'r', 'l', 'inertia'))
+                and (self.g, self.foot_angle, self.name)
+                == (other.g, other.foot_angle, other.name))
+
+    __hash__ = None  # type: ignore[assignment]
 
     @property
     def total_mass(self) -> float:

@@ -1,0 +1,225 @@
+"""Arm reconstruction of section 3.1: anatomical angles and handle to q1..q8.
+
+An ergometer gives leg and trunk angles, the handle displacement y7, the handle height h and
+usually the elbow angle. With the shoulder S (eq. 7) and the hand H = (0, y7, h) known, the
+elbow angle follows from |S - H| (law of cosines), so a measured elbow angle only yields a
+residual; one degree of freedom is left, the swivel of the elbow about the S-H axis. It is
+closed explicitly by either
+
+* a measured upper-arm polar angle q5 (the paper's choice: "q5 is given"), or
+* an elbow-flare angle: the swivel away from the sagittal plane (0 gives the 2D model,
+  q6 = q8 = 0, with the elbow below the S-H line).
+
+Samples where the hand is out of reach, or an arccos argument leaves [-1, 1] beyond the
+tolerance, are flagged with a reason and get NaN arm angles; they never raise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntFlag
+
+import numpy as np
+
+from ergorow_ros.errors import ShapeError
+from ergorow_ros.model.kinematics import check_q, joint_positions, shoulder_position
+from ergorow_ros.model.params import SegmentParams
+
+
+class ReconstructionFlag(IntFlag):
+    """Per-sample reasons why a reconstruction is invalid (bit flags, 0 = valid)."""
+
+    OK = 0
+    UNREACHABLE = 1
+    """The hand is farther from the shoulder than l5 + l6 (or nearer than |l5 - l6|)."""
+    DOMAIN = 2
+    """An arccos/arcsin argument (q5 closure) left [-1, 1] beyond the tolerance."""
+    NONFINITE = 4
+    """An input was NaN or infinite."""
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """Result of :func:`reconstruct`, vectorised over samples.
+
+    Attributes
+    ----------
+    q : (..., 8) generalised coordinates; arm angles are NaN where ``flags != 0``.
+    elbow_angle : (...) elbow angle implied by S and H (pi = straight), rad.
+    elbow_residual : (...) measured minus implied elbow angle (NaN when not measured), rad.
+    hip_residual : (...) seat constraint l1 sin q1 - l2 sin q2, m.
+    flags : (...) :class:`ReconstructionFlag` bits.
+    """
+
+    q: np.ndarray
+    elbow_angle: np.ndarray
+    elbow_residual: np.ndarray
+    hip_residual: np.ndarray
+    flags: np.ndarray
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Boolean mask of samples reconstructed without a flag."""
+        return self.flags == 0
+
+
+def body_angles(theta_ankle: np.ndarray, theta_knee: np.ndarray,
+                theta_lumbosacral: np.ndarray, theta_thoracolumbar: np.ndarray,
+                p: SegmentParams) -> np.ndarray:
+    """Absolute angles q1..q4 from the anatomical angles (Fig. 4 caption), shape ``(..., 4)``.
+
+    q1 = theta_ankle + alpha, q2 = q1 - theta_knee, q3 = q2 + theta_ls,
+    q4 = q3 - pi + theta_tl.
+    """
+    q1 = np.asarray(theta_ankle, dtype=float) + p.foot_angle
+    q2 = q1 - theta_knee
+    q3 = q2 + theta_lumbosacral
+    q4 = q3 - np.pi + theta_thoracolumbar
+    return np.stack(np.broadcast_arrays(q1, q2, q3, q4), axis=-1)
+
+
+def anatomical_angles(q: np.ndarray, p: SegmentParams) -> dict[str, np.ndarray]:
+    """Anatomical angles of Fig. 4 and the elbow angle from q, each of shape ``(...)``."""
+    q = check_q(q)
+    pts = joint_positions(q, p)
+    upper = pts[..., 5, :] - pts[..., 4, :]
+    fore = pts[..., 6, :] - pts[..., 5, :]
+    cos_e = -np.sum(upper * fore, axis=-1) / (p.l[4] * p.l[5])
+    return {
+        'ankle': q[..., 0] - p.foot_angle,
+        'knee': q[..., 0] - q[..., 1],
+        'lumbosacral': q[..., 2] - q[..., 1],
+        'thoracolumbar': q[..., 3] - q[..., 2] + np.pi,
+        'elbow': np.arccos(np.clip(cos_e, -1.0, 1.0)),
+    }
+
+
+def elbow_flare(q: np.ndarray, p: SegmentParams) -> np.ndarray:
+    """Swivel of the elbow out of the sagittal plane (the inverse of the flare closure)."""
+    q = check_q(q)
+    pts = joint_positions(q, p)
+    s, e, h = pts[..., 4, :], pts[..., 5, :], pts[..., 6, :]
+    u, w0 = _axis_frame(h - s)
+    along = np.sum((e - s) * u, axis=-1)[..., None]
+    radial = e - s - along * u
+    return np.arctan2(radial[..., 0], np.sum(radial * w0, axis=-1))
+
+
+def _axis_frame(sh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit S->H axis u and the in-plane perpendicular w0 = (0, u_z, -u_y) (elbow 'below')."""
+    norm = np.linalg.norm(sh, axis=-1, keepdims=True)
+    u = sh / np.where(norm > 0, norm, 1.0)
+    w0 = np.stack([np.zeros(u.shape[:-1]), u[..., 2], -u[..., 1]], axis=-1)
+    return u, w0
+
+
+def _polar_azimuth(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Polar angle from the downward vertical and azimuth of direction v = (x, y, z)."""
+    n = np.linalg.norm(v, axis=-1)
+    polar = np.arccos(np.clip(-v[..., 2] / np.where(n > 0, n, 1.0), -1.0, 1.0))
+    return polar, np.arctan2(v[..., 0], v[..., 1])
+
+
+def reconstruct(theta_ankle: np.ndarray, theta_knee: np.ndarray,
+                theta_lumbosacral: np.ndarray, theta_thoracolumbar: np.ndarray,
+                handle_y: np.ndarray, handle_z: np.ndarray, p: SegmentParams, *,
+                q5: np.ndarray | None = None, flare: np.ndarray | float = 0.0,
+                elbow_measured: np.ndarray | None = None,
+                tolerance: float = 1e-3) -> Reconstruction:
+    """Reconstruct q1..q8 from anatomical angles and the handle (section 3.1).
+
+    Parameters
+    ----------
+    theta_ankle, theta_knee, theta_lumbosacral, theta_thoracolumbar : (...) rad.
+    handle_y, handle_z : (...) handle position y7 and height h = z7 in m (x7 = 0).
+    p : segment parameters.
+    q5 : (...) measured upper-arm polar angle; when given it closes the swivel (the paper's
+        closure) and ``flare`` is ignored.
+    flare : elbow swivel out of the sagittal plane, rad (>= 0 puts the right elbow lateral).
+    elbow_measured : (...) measured elbow angle, used only for ``elbow_residual``.
+    tolerance : slack, in m for the reach and in units of the argument for arccos, within
+        which values are clipped instead of flagged.
+
+    Notes
+    -----
+    With D = |H - S|, the elbow lies at E = S + a u + rho w, a = (l5^2 - l6^2 + D^2) / 2D,
+    rho = sqrt(l5^2 - a^2), u the unit S->H axis and w = cos(phi) w0 + sin(phi) e_x. With
+    straight arms this reduces to equations (8)-(9); with the q5 closure the z component
+    fixes cos(phi), which is the paper's closed form for q6 (end of section 3.1).
+    """
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (
+        theta_ankle, theta_knee, theta_lumbosacral, theta_thoracolumbar, handle_y, handle_z)))
+    shape = arrays[0].shape
+    q14 = body_angles(*arrays[:4], p)
+    l5, l6 = p.l[4], p.l[5]
+    zero8 = np.zeros((*shape, 8))
+    zero8[..., :4] = q14
+    s = shoulder_position(zero8, p)
+    h = np.stack([np.zeros(shape), arrays[4], arrays[5]], axis=-1)
+    flags = np.zeros(shape, dtype=np.int64)
+    finite = np.all(np.isfinite(q14), axis=-1) & np.all(np.isfinite(h), axis=-1)
+    flags[~finite] |= ReconstructionFlag.NONFINITE
+    d = np.linalg.norm(h - s, axis=-1)
+    reach_bad = finite & ((d > l5 + l6 + tolerance) | (d < abs(l5 - l6) - tolerance))
+    flags[reach_bad] |= ReconstructionFlag.UNREACHABLE
+    dc = np.clip(d, abs(l5 - l6), l5 + l6)
+    u, w0 = _axis_frame(h - s)
+    a = (l5**2 - l6**2 + dc**2) / (2 * np.where(dc > 0, dc, 1.0))
+    rho = np.sqrt(np.clip(l5**2 - a**2, 0.0, None))
+    if q5 is not None:
+        q5 = np.broadcast_to(np.asarray(q5, dtype=float), shape)
+        denom = rho * w0[..., 2]
+        with np.errstate(divide='ignore', invalid='ignore'):
+            cos_phi = (-l5 * np.cos(q5) - a * u[..., 2]) / denom
+        cos_phi = np.where(np.abs(denom) > 1e-12, cos_phi,
+                           np.where(rho > 1e-9, np.nan, 1.0))
+        bad = finite & ~reach_bad & ~(np.abs(cos_phi) <= 1.0 + tolerance)
+        flags[bad] |= ReconstructionFlag.DOMAIN
+        phi = np.arccos(np.clip(np.nan_to_num(cos_phi, nan=1.0), -1.0, 1.0))
+    else:
+        phi = np.broadcast_to(np.asarray(flare, dtype=float), shape)
+    w = np.cos(phi)[..., None] * w0
+    w[..., 0] += np.sin(phi)
+    elbow = s + a[..., None] * u + rho[..., None] * w
+    q = zero8
+    q[..., 4], q[..., 5] = _polar_azimuth(elbow - s)
+    q[..., 6], q[..., 7] = _polar_azimuth(h - elbow)
+    q[flags != 0, 4:] = np.nan
+    cos_e = (l5**2 + l6**2 - dc**2) / (2 * l5 * l6)
+    elbow_angle = np.where(finite, np.arccos(np.clip(cos_e, -1.0, 1.0)), np.nan)
+    if elbow_measured is None:
+        residual = np.full(shape, np.nan)
+    else:
+        residual = np.asarray(elbow_measured, dtype=float) - elbow_angle
+    hip = p.l[0] * np.sin(q[..., 0]) - p.l[1] * np.sin(q[..., 1])
+    return Reconstruction(q=q, elbow_angle=elbow_angle, elbow_residual=residual,
+                          hip_residual=hip, flags=flags)
+
+
+def paper_arm_angles(q14: np.ndarray, q5: np.ndarray, handle_y: np.ndarray,
+                     h: np.ndarray | float, p: SegmentParams) -> np.ndarray:
+    """The paper's closed forms of section 3.1 for (q6, q7, q8) given q5, y7 and h.
+
+    q7 = arccos((Z4 - l5 cos q5 - h) / l6), q8 = arcsin(-l5 sin q5 sin q6 / (l6 sin q7)) and
+    q6 = arccos(((l6 sin q7)^2 - (l5 sin q5)^2 - (Y4 - y7)^2) / (2 l5 (Y4 - y7) sin q5)).
+    Arguments outside [-1, 1] give NaN. Kept as an independent check of :func:`reconstruct`.
+
+    Returns
+    -------
+    (..., 3) array (q6, q7, q8).
+    """
+    q14 = np.asarray(q14, dtype=float)
+    if q14.shape[-1] != 4:
+        raise ShapeError('q14', '(..., 4)', q14.shape)
+    full = np.zeros((*q14.shape[:-1], 8))
+    full[..., :4] = q14
+    s = shoulder_position(full, p)
+    Y4, Z4 = s[..., 1], s[..., 2]
+    l5, l6 = p.l[4], p.l[5]
+    with np.errstate(invalid='ignore', divide='ignore'):
+        q7 = np.arccos((Z4 - l5 * np.cos(q5) - h) / l6)
+        dy = Y4 - handle_y
+        q6 = np.arccos(((l6 * np.sin(q7))**2 - (l5 * np.sin(q5))**2 - dy**2)
+                       / (2 * l5 * dy * np.sin(q5)))
+        q8 = np.arcsin(-l5 * np.sin(q5) * np.sin(q6) / (l6 * np.sin(q7)))
+    return np.stack([q6, q7, q8], axis=-1)
