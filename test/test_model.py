@@ -238,12 +238,21 @@ def test_config_file_is_the_paper_preset():
 
 def test_generated_coriolis_is_up_to_date():
     sys.path.insert(0, str(ROOT / 'tools'))
-    import generate_coriolis
+    import generate_kernels
 
     committed = (ROOT / 'ergorow_ros' / 'model' / '_generated.py').read_text()
-    assert generate_coriolis.render() == committed, 'run python tools/generate_coriolis.py'
+    assert generate_kernels.render() == committed, 'run python tools/generate_kernels.py'
 
 
 def test_docstring_examples():
     failures, tried = doctest.testmod(dynamics_module)
     assert tried > 0 and failures == 0
+
+
+def test_fast_kernel_equals_appendix_route():
+    """paper_torques' kernel against A^-1 (I qdd - B - C - Q_ext) from the appendix terms."""
+    q, qd, qdd, f = random_states(300)
+    appendix = (generalized_forces(q, qd, qdd)
+                - external_term(q, f[:, 0], f[:, 1], f[:, 2])) @ A_INV.T
+    np.testing.assert_allclose(paper_torques(q, qd, qdd, f[:, 0], f[:, 1], f[:, 2]), appendix,
+                               rtol=1e-10, atol=1e-9)

@@ -21,9 +21,9 @@ from enum import StrEnum
 import numpy as np
 
 from ergorow_ros.errors import ParameterError, ShapeError
-from ergorow_ros.model._generated import coriolis_vector
-from ergorow_ros.model.inertia import inertia_entries
-from ergorow_ros.model.kinematics import check_q, hand_position
+from ergorow_ros.model import _generated, kernel
+from ergorow_ros.model.equations import external_entries, gravity_entries, inertia_entries
+from ergorow_ros.model.kinematics import check_q
 from ergorow_ros.model.params import SegmentParams, paper_params
 
 A = np.array([
@@ -55,6 +55,9 @@ TORQUE_NAMES: tuple[str, ...] = (
     'shoulder_x', 'shoulder_z', 'elbow_x', 'elbow_z',
 )
 """Names of T1..T8 on the ``joint_torques`` topic."""
+
+_BLOCK = 4096
+"""Samples per kernel call: keeps the temporaries of the fused kernel in cache."""
 
 SAGITTAL_DOFS = np.array([0, 1, 2, 3, 4, 6])
 """Indices of q1..q5 and q7: the coordinates of the 2D (sagittal) representation."""
@@ -91,31 +94,28 @@ def coriolis(q: np.ndarray, qd: np.ndarray,
     B_k = - sum_ij qd_i (dI_ik/dq_j - 1/2 dI_ij/dq_k) qd_j (section 2.2), evaluated by code
     generated symbolically from :func:`inertia_matrix` (no numerical differentiation).
     """
-    q, qd = check_q(q), check_q(qd, 'qd')
+    q, qd = _broadcast_states((q, 'q'), (qd, 'qd'))
     p = _params(params)
-    return coriolis_vector(q, qd, p.m, p.r, p.l)
+    rows = _generated.coriolis_vector(np.moveaxis(q, -1, 0), np.moveaxis(qd, -1, 0),
+                                      p.m, p.r, p.l)
+    return _stack_rows(rows, q.shape[:-1])
 
 
 def gravity(q: np.ndarray, params: SegmentParams | None = None) -> np.ndarray:
     """Gravity vector C(q) = -[sum_i m_i g dz_i/dq_k]_k of the appendix, shape ``(..., 8)``."""
     q = check_q(q)
     p = _params(params)
-    m1, m2, m3, m4, m5, m6 = p.m
-    r1, r2, r3, r4, r5, r6 = p.r
-    l1, _, l3, l4, l5, _ = p.l
-    g = p.g
-    c, s = np.cos(q), np.sin(q)
-    zero = np.zeros(q.shape[:-1])
-    return np.stack([
-        -(m1 * r1 + m2 * l1) * g * c[..., 0],
-        m2 * r2 * g * c[..., 1],
-        -(m3 * r3 + (m4 + m5 + m6) * l3) * g * c[..., 2],
-        -(m4 * r4 + (m5 + m6) * l4) * g * c[..., 3],
-        -(m5 * r5 + m6 * l5) * g * s[..., 4],
-        zero,
-        -m6 * r6 * g * s[..., 6],
-        zero,
-    ], axis=-1)
+    entries = gravity_entries(np.moveaxis(q, -1, 0), p.m, p.r, p.l, p.g, np.sin, np.cos)
+    return _stack_rows(entries, q.shape[:-1])
+
+
+def _stack_rows(rows: dict[int, np.ndarray] | tuple, shape: tuple[int, ...]) -> np.ndarray:
+    """Stack eight row expressions (dict with 1-based keys or tuple) to ``(*shape, 8)``."""
+    out = np.zeros((*shape, 8))
+    items = rows.items() if isinstance(rows, dict) else enumerate(rows, start=1)
+    for k, value in items:
+        out[..., k - 1] = value
+    return out
 
 
 def _force(value: np.ndarray | float, name: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -142,11 +142,8 @@ def external_term(q: np.ndarray, seat_fz: np.ndarray | float, handle_fy: np.ndar
     fs = _force(seat_fz, 'seat_fz', shape)
     fy = _force(handle_fy, 'handle_fy', shape)
     fz = _force(handle_fz, 'handle_fz', shape)
-    d = p.l[1] * np.cos(q[..., 1]) - p.l[0] * np.cos(q[..., 0])
-    hand = hand_position(q, p)
-    zero = np.zeros(shape)
-    return np.stack([zero, -d * fs, d * fs, zero, zero, zero,
-                     hand[..., 1] * fz - hand[..., 2] * fy, zero], axis=-1)
+    entries = external_entries(np.moveaxis(q, -1, 0), p.l, fs, fy, fz, np.sin, np.cos)
+    return _stack_rows(entries, shape)
 
 
 def _broadcast_states(*arrays: tuple[np.ndarray, str]) -> list[np.ndarray]:
@@ -158,12 +155,6 @@ def _broadcast_states(*arrays: tuple[np.ndarray, str]) -> list[np.ndarray]:
         raise ShapeError(names, 'broadcastable to one (..., 8)',
                          tuple(a.shape for a in checked)) from None
     return [np.broadcast_to(a, shape) for a in checked]
-
-
-def _sagittal(q: np.ndarray) -> np.ndarray:
-    out = np.array(q, dtype=float, copy=True)
-    out[..., [5, 7]] = 0.0
-    return out
 
 
 def generalized_forces(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
@@ -211,14 +202,23 @@ def paper_torques(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     """
     q, qd, qdd = _broadcast_states((q, 'q'), (qd, 'qd'), (qdd, 'qdd'))
     p = _params(params)
-    rep = Representation(representation)
+    rep = check_representation(representation)
+    shape = q.shape[:-1]
+    forces = [_force(f, name, shape).reshape(-1) for f, name in (
+        (seat_fz, 'seat_fz'), (handle_fy, 'handle_fy'), (handle_fz, 'handle_fz'))]
+    states = [np.ascontiguousarray(a.reshape(-1, 8).T) for a in (q, qd, qdd)]
     if rep is Representation.TWO_D:
-        q, qd, qdd = _sagittal(q), _sagittal(qd), _sagittal(qdd)
-    F = generalized_forces(q, qd, qdd, p) - external_term(q, seat_fz, handle_fy, handle_fz, p)
-    T = F @ A_INV.T
+        for rows in states:
+            rows[[5, 7]] = 0.0
+    n = states[0].shape[1]
+    T = np.empty((8, n))
+    for lo in range(0, n, _BLOCK):
+        sl = slice(lo, lo + _BLOCK)
+        rows = kernel.paper_rhs(*(a[:, sl] for a in states), *(f[sl] for f in forces), p)
+        T[:, sl] = A_INV @ np.stack(rows)
     if rep is Representation.TWO_D:
-        T[..., [5, 7]] = 0.0
-    return T
+        T[[5, 7]] = 0.0
+    return T.T.reshape(*shape, 8)
 
 
 def forward_dynamics(q: np.ndarray, qd: np.ndarray, torques: np.ndarray,

@@ -1,10 +1,12 @@
-"""The appendix inertia matrix I(q), written once for numpy and for sympy.
+"""The appendix terms of equation (1), written once for numpy and for sympy.
 
-:func:`inertia_entries` transcribes the 36 printed upper-triangle entries I_ij. It is generic
-over the math namespace: the run-time code calls it with numpy, and
-``tools/generate_coriolis.py`` calls it with sympy symbols to derive the Christoffel terms
-B(q, qd) in closed form. The entries were checked against a symbolic derivation from
-equation (2) (design brief section 1) and are tested against an independent numerical one.
+:func:`inertia_entries` transcribes the 36 printed upper-triangle entries I_ij,
+:func:`gravity_entries` the gravity vector C(q) and :func:`external_entries` the external term
+Q_ext of equation (4). They are generic over the math namespace: the run-time code calls them
+with numpy, and ``tools/generate_coriolis.py`` calls them with sympy symbols to derive the
+Christoffel terms B(q, qd) and a fused kernel for equation (5) in closed form. The entries
+were checked against a symbolic derivation from equation (2) (design brief section 1) and
+are tested against an independent one.
 """
 
 from __future__ import annotations
@@ -83,3 +85,43 @@ def inertia_entries(q: Sequence[Any], m: Sequence[Any], r: Sequence[Any], l: Seq
         (7, 7): I7 + m6 * r6**2,
         (8, 8): I8 + m6 * r6**2 * s7**2,
     }
+
+
+def gravity_entries(q: Sequence[Any], m: Sequence[Any], r: Sequence[Any], l: Sequence[Any],
+                    g: Any, sin: Any, cos: Any) -> dict[int, Any]:
+    """Return the non-zero entries C_k of the appendix gravity vector (1-based keys).
+
+    C(q) = -[sum_i m_i g dz_i/dq_k]_k; C_6 = C_8 = 0.
+    """
+    m1, m2, m3, m4, m5, m6 = m
+    r1, r2, r3, r4, r5, r6 = r
+    l1, _, l3, l4, l5, _ = l
+    return {
+        1: -(m1 * r1 + m2 * l1) * g * cos(q[0]),
+        2: m2 * r2 * g * cos(q[1]),
+        3: -(m3 * r3 + (m4 + m5 + m6) * l3) * g * cos(q[2]),
+        4: -(m4 * r4 + (m5 + m6) * l4) * g * cos(q[3]),
+        5: -(m5 * r5 + m6 * l5) * g * sin(q[4]),
+        7: -m6 * r6 * g * sin(q[6]),
+    }
+
+
+def hand_entries(q: Sequence[Any], l: Sequence[Any], sin: Any, cos: Any) -> tuple[Any, Any]:
+    """Return the hand coordinates (y7, z7) of the forward kinematics (eqs. 2 and 7)."""
+    q1, q2, q3, q4, q5, q6, q7, q8 = q
+    l1, l2, l3, l4, l5, l6 = l
+    y7 = (l1 * cos(q1) - l2 * cos(q2) + l3 * cos(q3) + l4 * cos(q4)
+          + l5 * sin(q5) * cos(q6) + l6 * sin(q7) * cos(q8))
+    z7 = l3 * sin(q3) + l4 * sin(q4) - l5 * cos(q5) - l6 * cos(q7)
+    return y7, z7
+
+
+def external_entries(q: Sequence[Any], l: Sequence[Any], seat_fz: Any, handle_fy: Any,
+                     handle_fz: Any, sin: Any, cos: Any) -> dict[int, Any]:
+    """Return the non-zero entries of Q_ext of equation (4) (1-based keys).
+
+    Q_ext = [0, -d F_seat, d F_seat, 0, 0, 0, y7 F7z - z7 F7y, 0], d = l2 cos q2 - l1 cos q1.
+    """
+    d = l[1] * cos(q[1]) - l[0] * cos(q[0])
+    y7, z7 = hand_entries(q, l, sin, cos)
+    return {2: -d * seat_fz, 3: d * seat_fz, 7: y7 * handle_fz - z7 * handle_fy}
