@@ -114,10 +114,17 @@ def _axis_frame(sh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _polar_azimuth(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Polar angle from the downward vertical and azimuth of direction v = (x, y, z)."""
-    n = np.linalg.norm(v, axis=-1)
-    polar = np.arccos(np.clip(-v[..., 2] / np.where(n > 0, n, 1.0), -1.0, 1.0))
-    return polar, np.arctan2(v[..., 0], v[..., 1])
+    """Signed polar angle from the downward vertical and azimuth in [-pi/2, pi/2] of v.
+
+    The azimuth is folded into [-pi/2, pi/2] and the polar angle carries the sign, so a
+    segment swinging through the vertical in the sagittal plane keeps q6 = 0 (or q8 = 0)
+    instead of jumping to pi: the 2D model is exactly q6 = q8 = 0.
+    """
+    azimuth = np.arctan2(v[..., 0], v[..., 1])
+    azimuth = np.where(azimuth > np.pi / 2, azimuth - np.pi,
+                       np.where(azimuth < -np.pi / 2, azimuth + np.pi, azimuth))
+    horizontal = v[..., 0] * np.sin(azimuth) + v[..., 1] * np.cos(azimuth)
+    return np.arctan2(horizontal, -v[..., 2]), azimuth
 
 
 def reconstruct(theta_ankle: np.ndarray, theta_knee: np.ndarray,
