@@ -21,6 +21,7 @@ the exact torques from :func:`ergorow_ros.model.paper_torques`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+import itertools
 
 import numpy as np
 
@@ -135,7 +136,7 @@ def _smooth_step(x: np.ndarray) -> np.ndarray:
 def _profile(knots: tuple[tuple[float, float], ...], phase: np.ndarray) -> np.ndarray:
     """Channel value at ``phase`` in [0, 1), moving smoothly between the key postures."""
     out = np.full(phase.shape, knots[0][1])
-    for (p0, v0), (p1, v1) in zip(knots[:-1], knots[1:], strict=True):
+    for (p0, v0), (p1, v1) in itertools.pairwise(knots):
         out = out + (v1 - v0) * _smooth_step((phase - p0) / (p1 - p0))
     return out
 

@@ -1,5 +1,7 @@
 """The synthesiser: constraints held exactly, the paper's anchors, profiles and noise."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -58,7 +60,7 @@ def test_ground_truth_derivatives_match_analytic_ones():
     def qd1_analytic(tt):
         ph = tt / cfg.period_s
         out = np.zeros_like(tt)
-        for (p0, v0), (p1, v1) in zip(_Q1[:-1], _Q1[1:]):
+        for (p0, v0), (p1, v1) in itertools.pairwise(_Q1):
             x = (ph - p0) / (p1 - p0)
             inside = (x > 0) & (x < 1)
             out[inside] += (v1 - v0) * _step_derivative(x[inside]) / ((p1 - p0) * cfg.period_s)
