@@ -2,7 +2,7 @@
 
 import os
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')  # serialisation only; no discovery
 
 from pathlib import Path
 import shutil
@@ -28,7 +28,7 @@ FLUSH_PERIOD_S = 1.0
 
 CHILD = textwrap.dedent('''
     import os, sys
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
     from geometry_msgs.msg import WrenchStamped
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
@@ -168,6 +168,16 @@ def test_recover_writes_missing_metadata_only(tmp_path):
     report = recover_bag(tmp_path / 'nometa')
     assert report.files == () and report.wrote_metadata
     assert_readable_everywhere(tmp_path / 'nometa', 50)
+
+
+def test_recover_replaces_broken_metadata(tmp_path):
+    write_bag(tmp_path / 'badmeta', n=40)
+    (tmp_path / 'badmeta' / 'metadata.yaml').write_text('rosbag2_bagfile_information: [')
+    with pytest.raises(BagError, match='metadata.yaml: is not valid YAML'):
+        BagReader(tmp_path / 'badmeta')
+    report = recover_bag(tmp_path / 'badmeta')
+    assert report.files == () and report.wrote_metadata
+    assert_readable_everywhere(tmp_path / 'badmeta', 40)
 
 
 def test_truncated_in_the_middle_of_a_chunk(tmp_path):

@@ -2,7 +2,7 @@
 
 import os
 
-os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')  # serialisation only; no discovery
 
 import array
 from pathlib import Path
@@ -342,6 +342,10 @@ def test_writer_errors_and_idempotent_close(tmp_path):
         bag.write('joint_states', b'\x00\x01\x00\x00', T0_NS)
     bag.add_topic('joint_states', 'sensor_msgs/msg/JointState')
     bag.add_topic('joint_states', 'sensor_msgs/JointState')
+    with pytest.raises(ParameterError, match='qos must be a QosProfile'):
+        bag.add_topic('handle/wrench', 'geometry_msgs/msg/WrenchStamped', qos='best_effort')
+    with pytest.raises(ParameterError, match='msgtype has no interface file'):
+        bag.add_topic('x', 'sensor_msgs/msg/Nope')
     with pytest.raises(ParameterError, match='differs from'):
         bag.add_topic('joint_states', 'geometry_msgs/msg/WrenchStamped')
     with pytest.raises(ParameterError, match='log_time_ns must be a non-negative integer'):

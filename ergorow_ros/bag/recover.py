@@ -81,10 +81,15 @@ def recover_bag(path: str | os.PathLike) -> RecoveryReport:
     ------
     BagError
         If a file is not MCAP at all, or a ``.damaged`` backup from an earlier run would be
-        overwritten.
+        overwritten. An unreadable metadata.yaml is replaced, not an error.
     """
     path = Path(path)
-    files = bag_files(path)
+    try:
+        files, metadata_ok = bag_files(path), True
+    except BagError as err:
+        if Path(err.path).name != METADATA_FILE:
+            raise
+        files, metadata_ok = bag_files(path, use_metadata=False), False
     missing = [f for f in files if not f.is_file()]
     if missing:
         raise BagError(missing[0], f'is listed in {METADATA_FILE} but missing')
@@ -94,7 +99,8 @@ def recover_bag(path: str | os.PathLike) -> RecoveryReport:
         backup = scan.path.with_name(scan.path.name + BACKUP_SUFFIX)
         if backup.exists():
             raise BagError(backup, 'exists already; move it away before recovering again')
-    needs_metadata = path.is_dir() and (bool(damaged) or not (path / METADATA_FILE).is_file())
+    needs_metadata = path.is_dir() and (
+        bool(damaged) or not metadata_ok or not (path / METADATA_FILE).is_file())
     if not damaged and not needs_metadata:
         return RecoveryReport(path, (), False)
     metadata = bag_metadata(scans)

@@ -26,8 +26,8 @@ from mcap.writer import MCAP0_MAGIC
 import yaml
 
 from ergorow_ros.bag.metadata import METADATA_FILE, BagMetadata, FileInfo, TopicInfo, read_metadata
-from ergorow_ros.bag.qos import parse_qos_profiles
-from ergorow_ros.errors import BagError
+from ergorow_ros.bag.qos import QosProfile, parse_qos_profiles
+from ergorow_ros.errors import BagError, ParameterError
 
 _INDEX = re.compile(r'_(\d+)$')
 _KNOWN_OPCODES = frozenset(int(op) for op in Opcode)
@@ -56,21 +56,22 @@ class FileScan:
         return self.problem is None
 
 
-def bag_files(path: str | os.PathLike) -> list[Path]:
+def bag_files(path: str | os.PathLike, use_metadata: bool = True) -> list[Path]:
     """The .mcap files of a bag directory (metadata.yaml order, else by index), or ``[path]``.
 
     Raises
     ------
     BagError
-        If the path does not exist, or a directory holds no .mcap file.
+        If the path does not exist, a directory holds no .mcap file, or its metadata.yaml
+        is unreadable (with ``use_metadata``).
     """
     path = Path(path)
     if path.is_file():
         return [path]
     if not path.is_dir():
         raise BagError(path, 'does not exist')
-    if (path / METADATA_FILE).is_file():
-        files = [path / f.path for f in read_metadata(path).files]
+    if use_metadata and (path / METADATA_FILE).is_file():
+        files = [path / Path(f.path).name for f in read_metadata(path).files]
         if files:
             return files
     files = sorted(path.glob('*.mcap'), key=_index_key)
@@ -175,7 +176,7 @@ def bag_metadata(scans: list[FileScan]) -> BagMetadata:
             if info is None:
                 info = topics[channel.topic] = TopicInfo(
                     channel.topic, schema.name if schema else '',
-                    parse_qos_profiles(channel.metadata.get('offered_qos_profiles')),
+                    _qos(channel.metadata.get('offered_qos_profiles')),
                     channel.metadata.get('topic_type_hash', ''),
                     serialization_format=channel.message_encoding)
             info.message_count += scan.counts.get(channel_id, 0)
@@ -184,6 +185,13 @@ def bag_metadata(scans: list[FileScan]) -> BagMetadata:
                 custom = _custom_data(record.metadata['serialized_metadata']) or custom
     return BagMetadata(files=[scan.info for scan in scans], topics=list(topics.values()),
                        custom_data=custom)
+
+
+def _qos(text: str | None) -> tuple[QosProfile, ...]:
+    try:
+        return parse_qos_profiles(text)
+    except ParameterError:  # a foreign writer's profile we cannot parse: offer none
+        return ()
 
 
 def _custom_data(text: str) -> dict[str, str] | None:

@@ -116,6 +116,8 @@ class BagWriter:
         """
         profiles = (RELIABLE,) if qos is None else (
             (qos,) if isinstance(qos, QosProfile) else tuple(qos))
+        if not all(isinstance(p, QosProfile) for p in profiles):
+            raise ParameterError('qos', qos, 'must be a QosProfile, a sequence of them or None')
         msgtype = normalize(msgtype)
         with self._lock:
             self._check_open()
@@ -126,7 +128,7 @@ class BagWriter:
                                          f'differs from {known.msgtype!r} of topic {topic!r}')
                 return
             info = TopicInfo(topic, msgtype, profiles, type_hash(msgtype))
-            message_definition(msgtype)
+            message_definition(msgtype)  # an unknown type fails here, before any change
             self._topics[topic] = info
             self._metadata.topics.append(info)
             self._register(info)
