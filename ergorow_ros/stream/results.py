@@ -21,8 +21,10 @@ class Results:
     seat_fz, handle_fy, handle_fz : (N,) forces in N, filtered like the kinematics and
         evaluated at the kinematic stamps.
     torques : (N, 8) paper torques T1..T8 in N m (equation 5).
-    moments : (N, 6, 3) Newton-Euler net joint moments in N m (ankle, knee, hip, lumbar,
-        shoulder, elbow), or an empty (N, 0, 3) array when not computed.
+    moments : (N, 8, 3) Newton-Euler net joint moments in N m in the ``ergometer`` frame, for
+        ``ergorow_ros.model.newton_euler.NE_JOINTS`` (ankle, knee, hip, lumbar,
+        shoulder_right, elbow_right, shoulder_left, elbow_left), or an empty (N, 0, 3) array
+        when not computed.
 
     """
 
