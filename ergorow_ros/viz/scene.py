@@ -1,0 +1,121 @@
+"""Drawing geometry of the rower and the ergometer, pure numpy (no rerun import).
+
+Everything is in the ``ergometer`` frame (origin at the ankle, x right, y towards the
+flywheel, z up, m) and vectorised over samples on axis 0. The segments are the model's
+(paper section 2.1): one sagittal leg, pelvis and head-trunk, and two arms, the left one the
+mirror image x -> -x of the right one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ergorow_ros.model import joint_positions
+from ergorow_ros.model.kinematics import check_q, mirror_left, spherical_direction
+from ergorow_ros.model.params import SegmentParams
+
+POINT_NAMES: tuple[str, ...] = (
+    'ankle', 'knee', 'hip', 'lumbar', 'shoulder', 'elbow_r', 'hand_r', 'elbow_l', 'hand_l',
+)
+"""Rows of :func:`body_points`: the model's joint points plus the mirrored left arm."""
+
+SEGMENT_NAMES: tuple[str, ...] = (
+    'shank', 'thigh', 'pelvis', 'head_trunk',
+    'upper_arm_r', 'forearm_r', 'upper_arm_l', 'forearm_l',
+)
+"""Segments drawn as two-point line strips, in the order of :func:`segment_strips`."""
+
+_SEGMENT_ENDS = np.array([(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (4, 7), (7, 8)])
+
+ANATOMICAL_NAMES: tuple[str, ...] = ('ankle', 'knee', 'lumbosacral', 'thoracolumbar', 'elbow')
+"""Columns of :func:`anatomical_angles`."""
+
+FORCE_ARROW_NAMES: tuple[str, ...] = ('handle_on_hand_r', 'handle_on_hand_l', 'seat_on_hip')
+"""Rows of :func:`force_arrows`."""
+
+SEAT_HALF_SIZE_M = np.array([0.12, 0.15, 0.025])
+"""Half sizes (x, y, z) of the seat block drawn under the hip, m (a drawing, not a model)."""
+
+RAIL_FRONT_M = 0.6
+"""How far the rail is drawn ahead of the stretcher (towards the flywheel), m."""
+
+FOOT_LENGTH_M = 0.25
+"""Length of the foot plate drawn from the ankle along the foot support, m."""
+
+
+def body_points(q: np.ndarray, params: SegmentParams) -> np.ndarray:
+    """Joint points of both sides, shape ``(N, 9, 3)`` in m, rows as :data:`POINT_NAMES`.
+
+    The first seven rows are :func:`ergorow_ros.model.joint_positions` (hip on the seat at
+    z = 0, right arm); the last two are the left elbow and hand, mirrored x -> -x.
+    """
+    right = joint_positions(q, params)
+    return np.concatenate([right, mirror_left(right[..., 5:7, :])], axis=-2)
+
+
+def segment_strips(points: np.ndarray) -> np.ndarray:
+    """Segments as two-point strips, shape ``(N, 8, 2, 3)``, rows as :data:`SEGMENT_NAMES`."""
+    return points[..., _SEGMENT_ENDS, :]
+
+
+def handle_centre(points: np.ndarray) -> np.ndarray:
+    """Handle point midway between the hands, (0, y7, z7), shape ``(N, 3)``."""
+    return 0.5 * (points[..., 6, :] + points[..., 8, :])
+
+
+def seat_centre(points: np.ndarray) -> np.ndarray:
+    """Centre of the seat block whose top carries the hip, shape ``(N, 3)``."""
+    return points[..., 2, :] - np.array([0.0, 0.0, SEAT_HALF_SIZE_M[2]])
+
+
+def force_arrows(points: np.ndarray, handle_fy: np.ndarray, handle_fz: np.ndarray,
+                 seat_fz: np.ndarray, scale_m_per_n: float) -> tuple[np.ndarray, np.ndarray]:
+    """Origins and vectors of the external-force arrows, each ``(N, 3, 3)``.
+
+    Rows as :data:`FORCE_ARROW_NAMES`: half the handle force (0, F7y, F7z) at each hand, the
+    way the Newton-Euler formulation applies it (DESIGN section 3), and the vertical seat
+    force F_seat at the hip. Vectors are forces times ``scale_m_per_n`` (m per N).
+    """
+    zero = np.zeros_like(handle_fy, dtype=float)
+    half = 0.5 * np.stack([zero, handle_fy, handle_fz], axis=-1)
+    seat = np.stack([zero, zero, seat_fz], axis=-1)
+    vectors = scale_m_per_n * np.stack([half, half, seat], axis=-2)
+    origins = points[..., [6, 8, 2], :]
+    return origins, vectors
+
+
+def anatomical_angles(q: np.ndarray, params: SegmentParams) -> np.ndarray:
+    """Anatomical angles of the Fig. 4 caption plus the elbow, shape ``(N, 5)`` in rad.
+
+    theta_ankle = q1 - alpha, theta_knee = q1 - q2, theta_lumbosacral = q3 - q2,
+    theta_thoracolumbar = q4 - q3 + pi, and theta_elbow = pi - angle(u5, u7), the included
+    angle between upper arm and forearm (pi for straight arms); alpha is
+    ``params.foot_angle``.
+    """
+    q = check_q(q)
+    u5 = spherical_direction(q[..., 4], q[..., 5])
+    u7 = spherical_direction(q[..., 6], q[..., 7])
+    bend = np.arctan2(np.linalg.norm(np.cross(u5, u7), axis=-1), np.sum(u5 * u7, axis=-1))
+    return np.stack([
+        q[..., 0] - params.foot_angle,
+        q[..., 0] - q[..., 1],
+        q[..., 2] - q[..., 1],
+        q[..., 3] - q[..., 2] + np.pi,
+        np.pi - bend,
+    ], axis=-1)
+
+
+def rail_strip(params: SegmentParams) -> np.ndarray:
+    """The seat rail, a line along y at z = 0, shape ``(2, 3)``.
+
+    It runs from behind the hip's furthest position (legs straight, y = -(l1 + l2)) plus
+    the seat length to :data:`RAIL_FRONT_M` ahead of the stretcher.
+    """
+    back = -(params.l[0] + params.l[1]) - 2 * SEAT_HALF_SIZE_M[1]
+    return np.array([[0.0, back, 0.0], [0.0, RAIL_FRONT_M, 0.0]])
+
+
+def stretcher_strip(params: SegmentParams) -> np.ndarray:
+    """The foot plate: from the ankle along the foot support angle alpha, shape ``(2, 3)``."""
+    a = params.foot_angle
+    return np.array([[0.0, 0.0, 0.0], [0.0, FOOT_LENGTH_M * np.cos(a), FOOT_LENGTH_M * np.sin(a)]])
