@@ -59,7 +59,7 @@ def main(seconds: float = 60.0, rate_hz: float = 200.0, live_s: float = 5.0) -> 
     stamp, q, qd, qdd, seat, fy, fz = stroke_arrays(seconds, rate_hz)
     n = stamp.shape[0]
     torques = paper_torques(q, qd, qdd, seat, fy, fz, PARAMS)
-    moments = np.repeat(torques[:, :6, None], 3, axis=2)
+    moments = np.repeat(torques[:, :, None], 3, axis=2)  # (N, 8, 3) like NE_JOINTS
     results = Results(stamp, q, qd, qdd, seat, fy, fz, torques, moments)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / 'bench.rrd'

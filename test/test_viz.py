@@ -51,7 +51,7 @@ def analytic_results(n=400, rate_hz=200.0, t0_ns=T0_NS, moments=True):
     fy = -900.0 * np.sin(w * t / 2) ** 2
     fz = -60.0 + 20.0 * np.sin(3 * w * t)
     torques = paper_torques(q, qd, qdd, seat, fy, fz, PARAMS)
-    mom = (np.arange(18.0).reshape(6, 3) + 1) * s[:, :, None] if moments \
+    mom = (np.arange(24.0).reshape(8, 3) + 1) * s[:, :, None] if moments \
         else np.zeros((n, 0, 3))
     return Results(stamp.astype(np.int64), q, qd, qdd, seat, fy, fz, torques, mom)
 
@@ -122,7 +122,7 @@ def test_time_series_values_and_timelines(rrd, results):
         '/angles/q': np.degrees(results.q),
         '/forces': np.stack([results.handle_fy, results.handle_fz, results.seat_fz], axis=1),
         '/torques/paper': results.torques,
-        '/moments/newton_euler': results.moments.reshape(n, 18),
+        '/moments/newton_euler': results.moments.reshape(n, 24),
     }
     for entity, want in expected.items():
         table = tables[entity]
@@ -134,7 +134,10 @@ def test_time_series_values_and_timelines(rrd, results):
     names = static['/torques/paper'].column('SeriesLines:names').to_pylist()[0]
     assert names == [f'T{k + 1} {s} [N m]' for k, s in enumerate(TORQUE_NAMES)]
     visible = static['/moments/newton_euler'].column('SeriesLines:visible_series').to_pylist()[0]
-    assert visible == [True, False, False] * 6
+    assert visible == [True, False, False] * 8
+    names = static['/moments/newton_euler'].column('SeriesLines:names').to_pylist()[0]
+    assert names[:3] == ['ankle_x [N m]', 'ankle_y [N m]', 'ankle_z [N m]']
+    assert names[-1] == 'elbow_left_z [N m]'
 
 
 def signed_angle(v):

@@ -5,8 +5,7 @@ Shared by the logger and the blueprint, so the two cannot disagree.
 
 from __future__ import annotations
 
-from ergorow_ros.model import TORQUE_NAMES
-from ergorow_ros.viz.scene import ANATOMICAL_NAMES
+from ergorow_ros.model.newton_euler import NE_JOINTS
 
 APPLICATION_ID = 'ergorow'
 """Rerun application id of every ergorow recording (the viewer groups recordings by it)."""
@@ -43,30 +42,5 @@ Q_LABELS: tuple[str, ...] = (
 FORCE_NAMES: tuple[str, ...] = ('handle_fy', 'handle_fz', 'seat_fz')
 """Force series, N: handle on the hands (F7y, F7z) and the seat on the ischia (F_seat)."""
 
-MOMENT_JOINTS: tuple[str, ...] = ('ankle', 'knee', 'hip', 'lumbar', 'shoulder', 'elbow')
-"""Joints of the Newton-Euler moments, rows of ``Results.moments``."""
-
-
-def q_path(k: int) -> str:
-    """Entity of q_{k+1} in degrees."""
-    return f'{Q_ANGLES}/q{k + 1}'
-
-
-def anatomical_path(k: int) -> str:
-    """Entity of the k-th anatomical angle (:data:`ANATOMICAL_NAMES`) in degrees."""
-    return f'{ANATOMICAL_ANGLES}/{ANATOMICAL_NAMES[k]}'
-
-
-def force_path(k: int) -> str:
-    """Entity of the k-th force series (:data:`FORCE_NAMES`) in N."""
-    return f'{FORCES}/{FORCE_NAMES[k]}'
-
-
-def torque_path(k: int) -> str:
-    """Entity of paper torque T_{k+1} (:data:`ergorow_ros.model.TORQUE_NAMES`) in N m."""
-    return f'{TORQUES}/{TORQUE_NAMES[k]}'
-
-
-def moment_path(k: int) -> str:
-    """Entity of the k-th Newton-Euler moment (x, y, z series) in N m."""
-    return f'{MOMENTS}/{MOMENT_JOINTS[k]}'
+MOMENT_JOINTS: tuple[str, ...] = NE_JOINTS
+"""Joints of the Newton-Euler moments, rows of ``Results.moments`` (both arms)."""

@@ -51,8 +51,9 @@ def _check_results(r: Results) -> np.ndarray:
     for name in paths.FORCE_NAMES:
         if np.shape(getattr(r, name)) != (n,):
             raise ShapeError(name, f'({n},)', np.shape(getattr(r, name)))
-    if np.size(r.moments) and np.shape(r.moments) != (n, 6, 3):
-        raise ShapeError('moments', f'({n}, 6, 3) or empty', np.shape(r.moments))
+    joints = len(paths.MOMENT_JOINTS)
+    if np.size(r.moments) and np.shape(r.moments) != (n, joints, 3):
+        raise ShapeError('moments', f'({n}, {joints}, 3) or empty', np.shape(r.moments))
     return stamp.astype(np.int64)
 
 
@@ -254,6 +255,7 @@ class RerunLogger:
 
     def _send_series(self, r: Results, times: list[rr.TimeColumn]) -> None:
         send = self._rec.send_columns
+        n = len(r)
         forces = np.stack([getattr(r, name) for name in paths.FORCE_NAMES], axis=-1)
         columns = [
             (paths.Q_ANGLES, np.degrees(r.q)),
@@ -262,7 +264,7 @@ class RerunLogger:
             (paths.TORQUES, np.asarray(r.torques, dtype=float)),
         ]
         if np.size(r.moments):
-            columns.append((paths.MOMENTS, np.asarray(r.moments, dtype=float).reshape(-1, 18)))
+            columns.append((paths.MOMENTS, np.asarray(r.moments, dtype=float).reshape(n, -1)))
         for path, values in columns:
             send(path, times, rr.Scalars.columns(scalars=values))
 
