@@ -37,6 +37,7 @@ class Results:
     handle_fz: np.ndarray
     torques: np.ndarray
     moments: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    flags: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
@@ -46,7 +47,8 @@ class Results:
         """Return a result with no rows."""
         z8 = np.zeros((0, 8))
         z = np.zeros(0)
-        return cls(np.zeros(0, dtype=np.int64), z8, z8, z8, z, z, z, z8, np.zeros((0, 0, 3)))
+        return cls(np.zeros(0, dtype=np.int64), z8, z8, z8, z, z, z, z8, np.zeros((0, 0, 3)),
+                   np.zeros(0, dtype=np.uint8))
 
     @classmethod
     def concatenate(cls, parts: list[Results]) -> Results:

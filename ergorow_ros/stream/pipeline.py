@@ -1,0 +1,239 @@
+"""The stream pipeline: inputs -> q -> fixed-lag estimation -> inverse dynamics -> Results.
+
+One object serves the live node, bag replay and offline processing, so they cannot disagree.
+It takes plain arrays (no ROS types):
+
+1. joint states (generalised coordinates or anatomical angles plus the handle) are checked
+   and turned into q (:mod:`ergorow_ros.stream.inputs`, paper section 3.1);
+2. q, the handle force and the seat force go through one local-polynomial filter with one
+   lag and are evaluated at the kinematic stamps (:mod:`ergorow_ros.stream.sync`);
+3. the paper torques T1..T8 (equation 5) and, when enabled, the Newton-Euler joint moments
+   are computed in batch for the rows that became ready.
+
+Every output row carries the stamp of the kinematic sample it describes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+from ergorow_ros.errors import ParameterError
+from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
+from ergorow_ros.model.dynamics import Representation, check_representation, paper_torques
+from ergorow_ros.model.newton_euler import joint_loads
+from ergorow_ros.model.params import SegmentParams, paper_params
+from ergorow_ros.stream.inputs import (
+    InputConfig,
+    InputRejection,
+    Layout,
+    resolve_layout,
+    to_generalized,
+)
+from ergorow_ros.stream.results import Results
+from ergorow_ros.stream.sync import SyncConfig, Synchroniser, SyncOutput
+from ergorow_ros.topics import FRAME_ID
+
+
+class Formulation(StrEnum):
+    """Torque formulations the pipeline can compute."""
+
+    PAPER = 'paper'
+    NEWTON_EULER = 'newton_euler'
+
+
+class WrenchRejection(StrEnum):
+    """Reason codes for wrench samples rejected before the estimator."""
+
+    FRAME = 'wrong_frame'
+    ZERO_STAMP = 'zero_stamp'
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Everything the pipeline needs besides the segment parameters.
+
+    Attributes
+    ----------
+    filt : the one local-polynomial filter of kinematics and forces (window, order, lag).
+    gap_factor : a pause longer than this many nominal periods resets a stream.
+    stall_timeout_s : a force stream trailing the joint stream by more than this is stalled.
+    max_buffer_s : bound of every buffer, in s of stamp time.
+    inputs : name map, handle height and swivel closure of the joint-state inputs.
+    representation : '3d' or '2d' (paper section 2, q6 = q8 = 0).
+    formulations : which torques to compute ('paper' always; 'newton_euler' optional).
+    frame_id : the frame wrench messages must be expressed in.
+    """
+
+    filt: LocalPolyFilter = field(default_factory=lambda: LocalPolyFilter(0.12, 3, 0.06))
+    gap_factor: float = 3.0
+    stall_timeout_s: float = 0.5
+    max_buffer_s: float = 10.0
+    inputs: InputConfig = field(default_factory=InputConfig)
+    representation: str = Representation.THREE_D.value
+    formulations: tuple[str, ...] = (Formulation.PAPER.value, Formulation.NEWTON_EULER.value)
+    frame_id: str = FRAME_ID
+
+    def __post_init__(self) -> None:
+        check_representation(self.representation)
+        known = {f.value for f in Formulation}
+        bad = [f for f in self.formulations if f not in known]
+        if bad or Formulation.PAPER.value not in self.formulations:
+            raise ParameterError('formulations', list(self.formulations),
+                                 f"must include 'paper' and be among {sorted(known)}")
+
+    def sync_config(self) -> SyncConfig:
+        """The synchroniser settings derived from this configuration."""
+        gaps = GapPolicy(gap_factor=self.gap_factor)
+        return SyncConfig(filt=self.filt, joint_gaps=gaps, handle_gaps=gaps, seat_gaps=gaps,
+                          stall_timeout_s=self.stall_timeout_s, max_buffer_s=self.max_buffer_s)
+
+
+class Pipeline:
+    """Push samples, pop :class:`~ergorow_ros.stream.results.Results`.
+
+    Parameters
+    ----------
+    config : pipeline settings; default :class:`PipelineConfig`.
+    params : segment parameters; default the paper's Tables 1 and 2.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pipe = Pipeline()
+    >>> q = np.radians([118.2, 73.4, 75.8, 75.8, 30.0, 0.0, 30.0, 0.0])
+    >>> names = [f'q{k}' for k in range(1, 9)]
+    >>> for k in range(40):
+    ...     t = 1_000_000_000 + k * 10_000_000
+    ...     pipe.push_joint_state(t, names, q)
+    ...     for j in range(5):
+    ...         pipe.push_handle(t + j * 2_000_000, 'ergometer', [0.0, -500.0, 0.0])
+    ...         pipe.push_seat(t + j * 2_000_000, 'ergometer', [0.0, 0.0, 400.0])
+    >>> res = pipe.pop()
+    >>> len(res) > 0, bool(np.allclose(res.q, q)), bool(np.allclose(res.handle_fy, -500.0))
+    (True, True, True)
+    """
+
+    def __init__(self, config: PipelineConfig | None = None,
+                 params: SegmentParams | None = None) -> None:
+        self.config = config or PipelineConfig()
+        self.params = params or paper_params()
+        self._sync = Synchroniser(8, self.config.sync_config())
+        self._layouts: dict[tuple[str, ...], Layout | None] = {}
+        self.rejected: dict[str, dict[str, int]] = {
+            'joint_states': {}, 'handle': {}, 'seat': {}}
+        self.elbow_residual_rms = float('nan')
+
+    @property
+    def lag_s(self) -> float:
+        """Output lag in s: results for stamp t are ready once inputs reach t + lag_s."""
+        return self._sync.lag_s
+
+    @property
+    def stream_diagnostics(self) -> dict:
+        """Estimator and synchroniser counters per stream."""
+        return self._sync.diagnostics
+
+    def _reject(self, stream: str, reason: str, count: int = 1) -> None:
+        if count:
+            bucket = self.rejected[stream]
+            bucket[reason] = bucket.get(reason, 0) + count
+
+    def _layout(self, names: Sequence[str]) -> Layout | None:
+        key = tuple(names)
+        if key not in self._layouts:
+            self._layouts[key] = resolve_layout(key, self.config.inputs.name_map)
+        return self._layouts[key]
+
+    def push_joint_state(self, stamp_ns: int, names: Sequence[str],
+                         position: Sequence[float]) -> None:
+        """Push one joint-state sample (a JointState's header stamp, names and positions)."""
+        self.push_joint_states(np.array([stamp_ns], dtype=np.int64), names,
+                               np.asarray(position, dtype=float).reshape(1, -1))
+
+    def push_joint_states(self, stamp_ns: np.ndarray, names: Sequence[str],
+                          position: np.ndarray) -> None:
+        """Push a chunk of joint states sharing one name layout, shape ``(n, len(names))``."""
+        position = np.asarray(position, dtype=float)
+        n = position.shape[0] if position.ndim == 2 else 1
+        layout = self._layout(names)
+        if position.ndim != 2 or position.shape[1] != len(names):
+            self._reject('joint_states', InputRejection.LENGTH.value, n)
+            return
+        if layout is None:
+            self._reject('joint_states', InputRejection.NAMES.value, n)
+            return
+        conv = to_generalized(stamp_ns, position, layout, self.config.inputs, self.params)
+        for reason, count in conv.rejected.items():
+            self._reject('joint_states', reason, count)
+        finite = conv.elbow_residual[np.isfinite(conv.elbow_residual)]
+        if finite.size:
+            self.elbow_residual_rms = float(np.sqrt(np.mean(finite**2)))
+        if len(conv.stamp_ns):
+            self._sync.push_joint(conv.stamp_ns, conv.q)
+
+    def _screen_wrench(self, stream: str, stamp_ns: np.ndarray, frames: Sequence[str] | str,
+                       force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        stamp_ns = np.atleast_1d(np.asarray(stamp_ns, dtype=np.int64))
+        force = np.asarray(force, dtype=float).reshape(len(stamp_ns), 3)
+        frames = np.broadcast_to(np.asarray(frames, dtype=object), stamp_ns.shape)
+        good_frame = frames == self.config.frame_id
+        self._reject(stream, WrenchRejection.FRAME.value, int((~good_frame).sum()))
+        nonzero = stamp_ns > 0
+        self._reject(stream, WrenchRejection.ZERO_STAMP.value,
+                     int((good_frame & ~nonzero).sum()))
+        keep = good_frame & nonzero
+        return stamp_ns[keep], force[keep]
+
+    def push_handle(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
+                    force: np.ndarray) -> None:
+        """Push handle wrench force(s) (x, y, z) in N: one sample or a chunk ``(n, 3)``."""
+        t, f = self._screen_wrench('handle', stamp_ns, frame_id, force)
+        if len(t):
+            self._sync.push_handle(t, f[:, 1], f[:, 2])
+
+    def push_seat(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
+                  force: np.ndarray) -> None:
+        """Push seat wrench force(s) (x, y, z) in N: one sample or a chunk ``(n, 3)``."""
+        t, f = self._screen_wrench('seat', stamp_ns, frame_id, force)
+        if len(t):
+            self._sync.push_seat(t, f[:, 2])
+
+    def _results(self, out: SyncOutput) -> Results:
+        if not len(out):
+            return Results.empty()
+        p = self.params
+        q, qd, qdd = out.q, out.qd, out.qdd
+        torques = paper_torques(q, qd, qdd, out.seat_fz, out.handle_fy, out.handle_fz, p,
+                                representation=self.config.representation)
+        if Formulation.NEWTON_EULER.value in self.config.formulations:
+            moments = joint_loads(q, qd, qdd, out.seat_fz, out.handle_fy, out.handle_fz,
+                                  p).moments
+        else:
+            moments = np.zeros((len(out), 0, 3))
+        return Results(stamp_ns=out.stamp_ns, q=q, qd=qd, qdd=qdd, seat_fz=out.seat_fz,
+                       handle_fy=out.handle_fy, handle_fz=out.handle_fz, torques=torques,
+                       moments=moments, flags=out.flags)
+
+    def pop(self) -> Results:
+        """Results for every kinematic sample that became ready, in stamp order."""
+        return self._results(self._sync.pop_ready())
+
+    def flush(self) -> Results:
+        """End of stream: results for everything estimable from the data present."""
+        return self._results(self._sync.flush())
+
+    def diagnostics(self) -> dict[str, dict[str, float | int]]:
+        """Flat counters per stream: input rejections plus estimator counters."""
+        out = {}
+        for stream, diag in self._sync.diagnostics.items():
+            values = diag.as_dict()
+            for reason, count in self.rejected[stream].items():
+                values[f'rejected.{reason}'] = count
+            values['rejected'] = int(values['rejected']) + sum(self.rejected[stream].values())
+            out[stream] = values
+        out['joint_states']['elbow_residual_rms_rad'] = self.elbow_residual_rms
+        return out
