@@ -1,0 +1,210 @@
+"""Offline processing of a bag through the very same pipeline, without middleware.
+
+``ergorow process BAG -o OUTDIR`` reads the bag's messages in log-time order, feeds the
+input topics (``joint_states``, ``handle/wrench``, ``seat/wrench`` under any namespace)
+to :class:`~ergorow_ros.stream.pipeline.Pipeline` in chunks, and writes ``OUTDIR/<name>/``:
+a rosbag2 bag holding every input message (raw bytes, recorded log times) and the outputs,
+plus ``OUTDIR/<name>.rrd`` for Rerun. A damaged or truncated bag is processed as far as it is
+intact; what was wrong is listed in the summary.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+import itertools
+from pathlib import Path
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from ergorow_ros.analytics import StrokeSummary
+from ergorow_ros.bag import BagMessage, BagReader, BagWriter
+from ergorow_ros.errors import BagError
+from ergorow_ros.model.params import SegmentParams
+from ergorow_ros.ros import convert
+from ergorow_ros.ros.outputs import encode_results
+from ergorow_ros.ros.recording import INPUT_TOPICS, open_recording
+from ergorow_ros.stream.pipeline import Pipeline, PipelineConfig
+from ergorow_ros.stream.results import Results
+from ergorow_ros.stream.strokes import StrokeTracker
+from ergorow_ros.topics import DIAGNOSTICS, HANDLE_WRENCH, JOINT_STATES, SEAT_WRENCH
+
+CHUNK_NS = 500_000_000
+"""Inputs are pushed to the pipeline in chunks of this much log time."""
+
+
+@dataclass
+class ProcessSummary:
+    """What :func:`process_bag` did."""
+
+    bag: Path
+    rrd: Path | None
+    namespace: str
+    inputs: dict[str, int] = field(default_factory=dict)
+    outputs: int = 0
+    results: Results = field(default_factory=Results.empty)
+    strokes: list[StrokeSummary] = field(default_factory=list)
+    partial_strokes: int = 0
+    alerts: int = 0
+    diagnostics: dict = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+    decode_errors: int = 0
+    elapsed_s: float = 0.0
+
+
+def find_namespace(topics: Iterable[str]) -> str:
+    """The namespace of the input topics in a bag ('' for the root), by their suffixes."""
+    for topic in topics:
+        if topic.endswith('/' + JOINT_STATES):
+            return topic[: -len(JOINT_STATES) - 1]
+    raise BagError('bag', f'has no {JOINT_STATES} topic (topics: {sorted(topics)})')
+
+
+def _chunks(messages: Iterator[BagMessage]) -> Iterator[list[BagMessage]]:
+    """Group messages into runs of at most ``CHUNK_NS`` of log time."""
+    chunk: list[BagMessage] = []
+    start = None
+    for msg in messages:
+        if start is None:
+            start = msg.log_time_ns
+        if msg.log_time_ns - start >= CHUNK_NS and chunk:
+            yield chunk
+            chunk, start = [], msg.log_time_ns
+        chunk.append(msg)
+    if chunk:
+        yield chunk
+
+
+class _Feeder:
+    """Decodes input messages and pushes them to the pipeline, grouped per topic and layout."""
+
+    def __init__(self, pipeline: Pipeline, namespace: str) -> None:
+        self.pipeline = pipeline
+        self.topics = {f'{namespace}/{t}': t for t in INPUT_TOPICS}
+        self.decode_errors = 0
+        self.clock_offset_ns = 0
+
+    def feed(self, chunk: list[BagMessage]) -> None:
+        joints: list[tuple[int, tuple[str, ...], np.ndarray]] = []
+        wrenches: dict[str, list[tuple[int, str, np.ndarray]]] = {
+            HANDLE_WRENCH: [], SEAT_WRENCH: []}
+        for msg in chunk:
+            role = self.topics.get(msg.topic)
+            if role is None or (role != JOINT_STATES and role not in wrenches):
+                continue
+            try:
+                decoded = convert.decode(msg.data, msg.msgtype)
+            except Exception:
+                self.decode_errors += 1
+                continue
+            if role == JOINT_STATES:
+                joints.append(convert.joint_state_fields(decoded))
+                self.clock_offset_ns = msg.log_time_ns - joints[-1][0]
+            else:
+                wrenches[role].append(convert.wrench_fields(decoded))
+        for names, group in itertools.groupby(joints, key=lambda j: (j[1], len(j[2]))):
+            rows = list(group)
+            stamps = np.array([r[0] for r in rows], dtype=np.int64)
+            if names[1] == len(names[0]):
+                self.pipeline.push_joint_states(stamps, names[0], np.stack([r[2] for r in rows]))
+            else:
+                for t, n, pos in rows:
+                    self.pipeline.push_joint_state(t, n, pos)
+        for role, push in ((HANDLE_WRENCH, self.pipeline.push_handle),
+                           (SEAT_WRENCH, self.pipeline.push_seat)):
+            rows = wrenches[role]
+            if rows:
+                push(np.array([r[0] for r in rows], dtype=np.int64), [r[1] for r in rows],
+                     np.stack([r[2] for r in rows]))
+
+
+def _write_outputs(writer: BagWriter, namespace: str, results: Results, log_offset_ns: int,
+                   lag_ns: int) -> int:
+    count = 0
+    for topic, stamp, data in encode_results(results):
+        writer.write(f'{namespace}/{topic}', data, stamp + lag_ns + log_offset_ns)
+        count += 1
+    return count
+
+
+def process_bag(bag_path: str | Path, out_dir: str | Path, *,
+                config: PipelineConfig | None = None, params: SegmentParams | None = None,
+                rerun: bool = True, progress: bool = True,
+                recording_id: str | None = None) -> ProcessSummary:
+    """Process ``bag_path`` into ``out_dir``; see the module docstring.
+
+    Raises
+    ------
+    BagError
+        If the input is not a bag at all, has no joint-state topic, or the output exists.
+    """
+    started = time.perf_counter()
+    reader = BagReader(bag_path)
+    namespace = find_namespace(reader.topics)
+    name = Path(bag_path).name.removesuffix('.mcap')
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    pipeline = Pipeline(config, params)
+    tracker = StrokeTracker(pipeline.params)
+    feeder = _Feeder(pipeline, namespace)
+    input_qos = {role: reader.topics[topic].qos for topic, role in feeder.topics.items()
+                 if topic in reader.topics}
+    extra = {t: info.msgtype for t, info in reader.topics.items()
+             if t not in feeder.topics and t != DIAGNOSTICS}
+    writer = open_recording(out_dir / name, resolve=lambda t: f'{namespace}/{t}',
+                            input_qos=input_qos)
+    for topic, msgtype in extra.items():
+        writer.add_topic(topic, msgtype, reader.topics[topic].qos)
+    summary = ProcessSummary(bag=out_dir / name, rrd=None, namespace=namespace,
+                             problems=list(reader.problems))
+    parts: list[Results] = []
+    lag_ns = round(pipeline.lag_s * 1e9)
+    bar = tqdm(total=reader.message_count, unit='msg', disable=not progress,
+               desc=f'ergorow process {name}')
+    with writer:
+        for chunk in _chunks(reader.messages()):
+            for msg in chunk:
+                writer.write(msg.topic, msg.data, msg.log_time_ns)
+                summary.inputs[msg.topic] = summary.inputs.get(msg.topic, 0) + 1
+            feeder.feed(chunk)
+            res = pipeline.pop()
+            tracker.push(res)
+            parts.append(res)
+            summary.outputs += _write_outputs(writer, namespace, res, feeder.clock_offset_ns,
+                                              lag_ns)
+            bar.update(len(chunk))
+        res = pipeline.flush()
+        tracker.push(res)
+        tracker.close()
+        parts.append(res)
+        summary.outputs += _write_outputs(writer, namespace, res, feeder.clock_offset_ns,
+                                          lag_ns)
+    bar.close()
+    summary.results = Results.concatenate(parts)
+    summary.strokes = tracker.summaries
+    summary.partial_strokes = len(tracker.partials)
+    summary.alerts = sum(1 for a in tracker.alerts if a.kind == 'start')
+    summary.diagnostics = pipeline.diagnostics()
+    summary.decode_errors = feeder.decode_errors
+    if rerun and len(summary.results):
+        summary.rrd = _write_rrd(out_dir / f'{name}.rrd', summary.results, pipeline.params,
+                                 tracker, recording_id)
+    summary.elapsed_s = time.perf_counter() - started
+    return summary
+
+
+def _write_rrd(path: Path, results: Results, params: SegmentParams, tracker: StrokeTracker,
+               recording_id: str | None) -> Path:
+    from ergorow_ros.viz import RerunLogger
+
+    with RerunLogger(rrd_path=path, recording_id=recording_id) as log:
+        log.log_static(params)
+        log.log_results(results)
+        events = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in tracker.events]
+        events += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
+                   for a in tracker.alerts]
+        if events:
+            log.log_events(sorted(events))
+    return path

@@ -1,0 +1,137 @@
+"""Stroke analytics on the pipeline's results: events, per-stroke summaries, lumbar alerts.
+
+Feeds :class:`ergorow_ros.analytics.StrokeDetector` with the handle displacement y7 and its
+velocity computed from the filtered q and qd, and :class:`ergorow_ros.analytics.LoadAlert`
+with the Newton-Euler lumbar moment. When a stroke completes, its summary is computed from
+the buffered results (bounded to ``history_s``). Used unchanged by the node and offline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ergorow_ros.analytics import (
+    AlertEvent,
+    Channels,
+    LoadAlert,
+    LoadAlertConfig,
+    PartialStroke,
+    StrokeConfig,
+    StrokeDetector,
+    StrokeEvent,
+    StrokeSummary,
+    summarise,
+)
+from ergorow_ros.model.dynamics import TORQUE_NAMES
+from ergorow_ros.model.kinematics import hand_position
+from ergorow_ros.model.newton_euler import NE_JOINTS
+from ergorow_ros.model.params import SegmentParams
+from ergorow_ros.stream.results import Results
+
+LUMBAR = NE_JOINTS.index('lumbar')
+_DIRECTIONAL_STEP = 1e-6
+
+
+def handle_motion(results: Results, p: SegmentParams) -> tuple[np.ndarray, np.ndarray]:
+    """Handle displacement y7 (m) and velocity (m/s) from the filtered q and qd.
+
+    The velocity is the directional derivative of the forward kinematics along qd,
+    J_hand(q) qd, by a central difference of step 1e-6 (exact to ~1e-10 m/s).
+    """
+    y7 = hand_position(results.q, p)[:, 1]
+    h = _DIRECTIONAL_STEP
+    ahead = hand_position(results.q + h * results.qd, p)[:, 1]
+    behind = hand_position(results.q - h * results.qd, p)[:, 1]
+    return y7, (ahead - behind) / (2 * h)
+
+
+@dataclass
+class StrokeReport:
+    """What the tracker produced for one chunk of results."""
+
+    events: list[StrokeEvent] = field(default_factory=list)
+    summaries: list[StrokeSummary] = field(default_factory=list)
+    partials: list[PartialStroke] = field(default_factory=list)
+    alerts: list[AlertEvent] = field(default_factory=list)
+
+
+class StrokeTracker:
+    """Online strokes and lumbar alerts from successive :class:`Results` chunks.
+
+    Parameters
+    ----------
+    params : segment parameters (for the hand kinematics).
+    strokes : segmentation settings.
+    alert : lumbar-load alert settings (on |M_lumbar|, Newton-Euler).
+    history_s : results kept for the summary of the stroke in progress.
+    """
+
+    def __init__(self, params: SegmentParams, strokes: StrokeConfig | None = None,
+                 alert: LoadAlertConfig | None = None, history_s: float = 20.0) -> None:
+        self.params = params
+        self._detector = StrokeDetector(strokes)
+        self._alert = LoadAlert(alert or LoadAlertConfig())
+        self._history_ns = int(history_s * 1e9)
+        self._buffer: list[Results] = []
+        self.summaries: list[StrokeSummary] = []
+        self.partials: list[PartialStroke] = []
+        self.events: list[StrokeEvent] = []
+        self.alerts: list[AlertEvent] = []
+
+    def _buffered(self) -> Results:
+        joined = Results.concatenate(self._buffer)
+        if len(joined):
+            keep = joined.stamp_ns >= joined.stamp_ns[-1] - self._history_ns
+            joined = Results(**{k: v[keep] if v.shape[:1] == keep.shape else v
+                                for k, v in vars(joined).items()})
+        self._buffer = [joined]
+        return joined
+
+    def _summaries(self, strokes: list, buffered: Results) -> list[StrokeSummary]:
+        if len(buffered):
+            first, last = buffered.stamp_ns[0], buffered.stamp_ns[-1]
+            strokes = [s for s in strokes if first <= s.catch_ns and s.end_ns <= last]
+        if not strokes:
+            return []
+        y7, vy7 = handle_motion(buffered, self.params)
+        loads = [Channels(TORQUE_NAMES, buffered.torques)]
+        if buffered.moments.shape[1]:
+            loads.append(Channels(tuple(f'{j}_x' for j in NE_JOINTS),
+                                  buffered.moments[:, :, 0]))
+        channels = Channels(tuple(n for c in loads for n in c.names),
+                            np.concatenate([c.values for c in loads], axis=1))
+        return summarise(buffered.stamp_ns, strokes, y7, buffered.handle_fy, vy7,
+                         loads=channels)
+
+    def _record(self, update: object, alerts: list[AlertEvent],
+                buffered: Results) -> StrokeReport:
+        report = StrokeReport(events=list(update.events), partials=list(update.partials),
+                              alerts=alerts,
+                              summaries=self._summaries(list(update.strokes), buffered))
+        self.events += report.events
+        self.partials += report.partials
+        self.alerts += report.alerts
+        self.summaries += report.summaries
+        return report
+
+    def push(self, results: Results) -> StrokeReport:
+        """Process one chunk of results (any length, stamp order)."""
+        if not len(results):
+            return StrokeReport()
+        self._buffer.append(results)
+        y7, vy7 = handle_motion(results, self.params)
+        finite = np.isfinite(y7) & np.isfinite(vy7)
+        update = self._detector.push(results.stamp_ns[finite], y7[finite], vy7[finite])
+        alerts: list[AlertEvent] = []
+        if results.moments.shape[1]:
+            lumbar = results.moments[:, LUMBAR, :]
+            ok = np.isfinite(lumbar).all(axis=1)
+            alerts = list(self._alert.push(results.stamp_ns[ok], lumbar[ok]))
+        return self._record(update, alerts, self._buffered())
+
+    def close(self) -> StrokeReport:
+        """End of data: report the stroke in progress as partial, close open alerts."""
+        return self._record(self._detector.close(), list(self._alert.close()),
+                            self._buffered())
