@@ -1,0 +1,40 @@
+"""Filtered finite-difference estimation on timestamps: q, qd, qdd and matched forces.
+
+A fixed-lag local-polynomial (Savitzky-Golay style) fit on timestamps, offline (centred,
+``lag_s = window_s / 2``) or online (``0 <= lag_s < window_s / 2``), as a batch function
+(:func:`estimate`) and as streaming estimators with explicit state; robust screening of bad
+samples and gap resets; and the zero-lag Butterworth reference (:mod:`.reference`).
+"""
+
+from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
+from ergorow_ros.estimation.diagnostics import StreamDiagnostics
+from ergorow_ros.estimation.localpoly import estimate, fit_windows
+from ergorow_ros.estimation.reference import butterworth_estimate
+from ergorow_ros.estimation.response import (
+    centred_response,
+    cutoff_for_window,
+    cutoff_product,
+    window_for_cutoff,
+)
+from ergorow_ros.estimation.screening import Rejection, Screened, ScreenState, screen
+from ergorow_ros.estimation.streaming import Estimates, OwnStampEstimator, StreamEstimator
+
+__all__ = [
+    'Estimates',
+    'GapPolicy',
+    'LocalPolyFilter',
+    'OwnStampEstimator',
+    'Rejection',
+    'ScreenState',
+    'Screened',
+    'StreamDiagnostics',
+    'StreamEstimator',
+    'butterworth_estimate',
+    'centred_response',
+    'cutoff_for_window',
+    'cutoff_product',
+    'estimate',
+    'fit_windows',
+    'screen',
+    'window_for_cutoff',
+]

@@ -1,0 +1,148 @@
+r"""Batch local-polynomial estimation of x, dx/dt and d2x/dt2 on timestamps.
+
+For an evaluation stamp ``t`` the window is :math:`[a, b] = [t + \ell - W, t + \ell]`
+(``W`` = ``window_s``, :math:`\ell` = ``lag_s``). In the centred, scaled time
+:math:`\tau_i = (t_i - t) / h`, :math:`h = W / 2`, the least-squares polynomial
+:math:`\hat x(\tau) = \sum_{k=0}^{p} c_k \tau^k` through the samples of the window gives
+
+.. math::
+
+    \hat x(t) = c_0, \qquad \dot{\hat x}(t) = c_1 / h, \qquad \ddot{\hat x}(t) = 2 c_2 / h^2.
+
+Each estimate is a linear combination :math:`g_d^T x` of the window samples, with
+:math:`g_d = Q R^{-T} e_d` from the QR factorisation :math:`V = QR` of the Vandermonde
+matrix in :math:`\tau` (no normal equations: :math:`|\tau| \le 2`, so ``V`` is well
+conditioned for the small orders used here). The estimate exists only when the window lies
+inside one gap-free segment (the segment's first sample is at or before ``a`` and it has a
+sample at or after ``b``) and holds at least ``order + 1`` samples; otherwise it is NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ergorow_ros.errors import ParameterError, ShapeError
+from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
+from ergorow_ros.estimation.screening import NO_STAMP, ScreenState, screen
+
+_BLOCK_ELEMENTS = 1 << 18
+"""Upper bound on window samples times coefficients processed per block."""
+
+
+def as_stamps(t_ns: ArrayLike, name: str = 't_ns') -> np.ndarray:
+    """Return stamps as a 1-D int64 array or raise for non-integer or non-1-D input."""
+    t = np.asarray(t_ns)
+    if t.ndim != 1:
+        raise ShapeError(name, '(N,)', t.shape)
+    if t.size and not np.issubdtype(t.dtype, np.integer):
+        raise ParameterError(name, t.dtype, 'must hold integer nanoseconds')
+    return t.astype(np.int64)
+
+
+def fit_windows(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarray,
+                t_eval_ns: np.ndarray, filt: LocalPolyFilter,
+                floor_ns: int = NO_STAMP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fit every evaluation window of screened samples.
+
+    Parameters
+    ----------
+    t_ns : (N,) int64
+        Accepted stamps, strictly increasing.
+    x : (N, C) float
+        Accepted values.
+    segment_start_ns : (N,) int64
+        First stamp of each sample's gap-free segment (from :func:`screen`).
+    t_eval_ns : (M,) int64
+        Evaluation stamps, any order.
+    filt : LocalPolyFilter
+        Window, order and lag.
+    floor_ns : int
+        Windows starting before this stamp are incomplete (samples discarded) and give NaN.
+
+    Returns
+    -------
+    (x, xd, xdd) : three (M, C) arrays, NaN where no valid estimate exists.
+
+    """
+    n_eval, n_ch = t_eval_ns.shape[0], x.shape[1]
+    out = np.full((3, n_eval, n_ch), np.nan)
+    n = t_ns.shape[0]
+    if n == 0 or n_eval == 0:
+        return out[0], out[1], out[2]
+    p = filt.order
+    a = t_eval_ns + (filt.lag_ns - filt.window_ns)
+    b = t_eval_ns + filt.lag_ns
+    lo = np.searchsorted(t_ns, a, side='left')
+    hi = np.searchsorted(t_ns, b, side='right')
+    first_after = np.searchsorted(t_ns, b, side='left')
+    covered = first_after < n
+    start = segment_start_ns[np.minimum(first_after, n - 1)]
+    ok = covered & (start <= a) & (a >= floor_ns) & (hi - lo >= p + 1)
+    todo = np.flatnonzero(ok)
+    if todo.size == 0:
+        return out[0], out[1], out[2]
+
+    h_ns = filt.window_ns / 2
+    h_s = h_ns * 1e-9
+    scale = np.array([1.0, 1.0 / h_s, 2.0 / h_s ** 2])
+    e = np.eye(p + 1)[:, :3]
+    powers = np.arange(p + 1)
+    width = int((hi - lo)[todo].max())
+    per_block = max(1, _BLOCK_ELEMENTS // (width * (p + 1)))
+    for block in np.array_split(todo, -(-todo.size // per_block)):
+        count = hi[block] - lo[block]
+        j = np.arange(int(count.max()))
+        mask = j < count[:, None]
+        idx = np.where(mask, lo[block][:, None] + j, lo[block][:, None])
+        tau = np.where(mask, (t_ns[idx] - t_eval_ns[block][:, None]) / h_ns, 0.0)
+        V = tau[..., None] ** powers * mask[..., None]
+        Q, R = np.linalg.qr(V)
+        G = Q @ np.linalg.solve(np.swapaxes(R, -1, -2), e)
+        out[:, block] = np.einsum('bld,blc->dbc', G, x[idx]) * scale[:, None, None]
+    return out[0], out[1], out[2]
+
+
+def estimate(t_ns: ArrayLike, x: ArrayLike, t_eval_ns: ArrayLike,
+             filt: LocalPolyFilter | None = None,
+             gaps: GapPolicy | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Estimate x, dx/dt and d2x/dt2 at ``t_eval_ns`` from one recorded stream.
+
+    The same screening as the streaming estimator applies: bad samples are dropped (see
+    :mod:`~ergorow_ros.estimation.screening`) and windows never span a gap.
+
+    Parameters
+    ----------
+    t_ns : (N,) int
+        Sample stamps in ns (arrival order; need not be clean).
+    x : (N, C) float
+        Sample values.
+    t_eval_ns : (M,) int
+        Stamps in ns at which to evaluate (for forces: the kinematic stamps).
+    filt : LocalPolyFilter, optional
+        Window, order and lag; default ``LocalPolyFilter()`` (0.2 s cubic, centred).
+    gaps : GapPolicy, optional
+        Gap rule; default ``GapPolicy()``.
+
+    Returns
+    -------
+    (x, xd, xdd) : three (M, C) arrays in the units of x, x/s and x/s^2, NaN where the
+        window ``[t + lag_s - window_s, t + lag_s]`` is not inside one gap-free segment.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 1_000_000_000, 10_000_000)  # 100 Hz for 1 s
+    >>> q, qd, qdd = estimate(t, (2.0 * (t * 1e-9) ** 2)[:, None], np.array([500_000_000]))
+    >>> [round(float(v[0, 0]), 9) for v in (q, qd, qdd)]
+    [0.5, 2.0, 4.0]
+
+    """
+    filt = LocalPolyFilter() if filt is None else filt
+    gaps = GapPolicy() if gaps is None else gaps
+    t = as_stamps(t_ns)
+    values = np.asarray(x, dtype=float)
+    if values.ndim != 2 or values.shape[0] != t.shape[0]:
+        raise ShapeError('x', f'({t.shape[0]}, C)', values.shape)
+    screened, _ = screen(t, values, values.shape[1], ScreenState(), gaps)
+    return fit_windows(screened.t_ns, screened.x, screened.segment_start_ns,
+                       as_stamps(t_eval_ns, 't_eval_ns'), filt)
