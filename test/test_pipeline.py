@@ -1,0 +1,218 @@
+"""The stream pipeline on synthetic scenarios: accuracy, chunking, input modes, bad input."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ergorow_ros.estimation.config import LocalPolyFilter
+from ergorow_ros.model import hand_position, paper_params, paper_torques
+from ergorow_ros.stream.inputs import InputConfig
+from ergorow_ros.stream.pipeline import Pipeline, PipelineConfig
+from ergorow_ros.stream.results import Results
+from ergorow_ros.stream.sync import SyncFlag
+from ergorow_ros.synth import SynthConfig, noiseless, synthesize
+from ergorow_ros.topics import GENERALIZED_NAMES
+
+P = paper_params()
+
+
+@pytest.fixture(scope='module')
+def clean():
+    return synthesize(noiseless(SynthConfig(strokes=2, kin_rate_hz=200, handle_rate_hz=1000,
+                                            seat_rate_hz=1000)))
+
+
+@pytest.fixture(scope='module')
+def noisy():
+    return synthesize(SynthConfig(strokes=2, seed=3))
+
+
+def forces(s):
+    zh, zs = np.zeros_like(s.handle_fy), np.zeros_like(s.seat_fz)
+    return (np.stack([zh, s.handle_fy, s.handle_fz], 1), np.stack([zs, zs, s.seat_fz], 1))
+
+
+def run_batch(s, config=None, names=None, position=None):
+    pipe = Pipeline(config)
+    pipe.push_joint_states(s.joint_stamp_ns, names or s.joint_names,
+                           s.joint_position if position is None else position)
+    handle, seat = forces(s)
+    pipe.push_handle(s.handle_stamp_ns, 'ergometer', handle)
+    pipe.push_seat(s.seat_stamp_ns, 'ergometer', seat)
+    return pipe, pipe.flush()
+
+
+def arrival_order(s):
+    """Messages as a live node would receive them: merged by stamp."""
+    handle, seat = forces(s)
+    msgs = [(t, 0, k) for k, t in enumerate(s.joint_stamp_ns)]
+    msgs += [(t, 1, k) for k, t in enumerate(s.handle_stamp_ns)]
+    msgs += [(t, 2, k) for k, t in enumerate(s.seat_stamp_ns)]
+    return sorted(msgs), handle, seat
+
+
+def run_streaming(s, config=None, skip=()):
+    pipe = Pipeline(config)
+    parts = []
+    msgs, handle, seat = arrival_order(s)
+    for t, kind, k in msgs:
+        if (kind, k) in skip:
+            continue
+        if kind == 0:
+            pipe.push_joint_state(int(t), s.joint_names, s.joint_position[k])
+            parts.append(pipe.pop())
+        elif kind == 1:
+            pipe.push_handle(int(t), 'ergometer', handle[k])
+        else:
+            pipe.push_seat(int(t), 'ergometer', seat[k])
+    parts.append(pipe.flush())
+    return pipe, Results.concatenate(parts)
+
+
+def truth_at(s, stamps):
+    idx = np.searchsorted(s.truth.stamp_ns, stamps)
+    assert np.array_equal(s.truth.stamp_ns[idx], stamps)
+    return idx
+
+
+def test_clean_data_reproduces_ground_truth(clean):
+    # a short window (60 ms at 200 Hz): on noiseless data only the cubic's bias remains,
+    # ~window^2 q'''''/... largest at the fast arm swings (qdd5, qdd7 reach 90 rad/s^2)
+    _, res = run_batch(clean, PipelineConfig(filt=LocalPolyFilter(0.06, 3, None)))
+    assert len(res) > 0.95 * len(clean.truth.stamp_ns)
+    idx = truth_at(clean, res.stamp_ns)
+    tr = clean.truth
+    np.testing.assert_allclose(res.q, tr.q[idx], atol=2e-3)
+    np.testing.assert_allclose(res.qd, tr.qd[idx], atol=0.15)
+    err = np.abs(res.torques - tr.torques[idx])
+    assert np.percentile(err, 95) < 10.0 and err.max() < 16.0
+    assert np.abs(res.handle_fy - tr.handle_fy[idx]).max() < 1.0
+    np.testing.assert_allclose(res.torques, paper_torques(res.q, res.qd, res.qdd, res.seat_fz,
+                                                          res.handle_fy, res.handle_fz))
+    # outputs are stamped with the kinematic samples they describe
+    assert set(res.stamp_ns) <= set(clean.joint_stamp_ns)
+    assert res.moments.shape == (len(res), 8, 3)
+
+
+def test_streaming_per_message_equals_one_batch(noisy):
+    _, batch = run_batch(noisy)
+    _, stream = run_streaming(noisy)
+    np.testing.assert_array_equal(stream.stamp_ns, batch.stamp_ns)
+    for f in ('q', 'qd', 'qdd', 'torques', 'moments', 'handle_fy', 'seat_fz'):
+        np.testing.assert_allclose(getattr(stream, f), getattr(batch, f), rtol=1e-9,
+                                   atol=1e-8, err_msg=f)
+
+
+def test_generalized_and_anatomical_inputs_agree(clean):
+    """q1..q8 published directly gives the same results as the anatomical inputs."""
+    _, anat = run_batch(clean)
+    q = clean.truth.q
+    _, gen = run_batch(clean, names=list(GENERALIZED_NAMES), position=q)
+    np.testing.assert_array_equal(gen.stamp_ns, anat.stamp_ns)
+    np.testing.assert_allclose(gen.torques, anat.torques, atol=1e-6)
+
+
+def test_name_map_adapts_sensor_names(clean):
+    renamed = ['enc_' + n for n in clean.joint_names]
+    cfg = PipelineConfig(inputs=InputConfig(name_map={r: n for r, n in
+                                                      zip(renamed, clean.joint_names)}))
+    _, mapped = run_batch(clean, config=cfg, names=renamed)
+    _, plain = run_batch(clean)
+    np.testing.assert_allclose(mapped.torques, plain.torques)
+
+
+def test_online_lag_agrees_with_offline_up_to_the_lag(clean):
+    offline = PipelineConfig(filt=LocalPolyFilter(0.12, 3, None))
+    online = PipelineConfig(filt=LocalPolyFilter(0.12, 3, 0.03))
+    _, off = run_batch(clean, offline)
+    pipe, on = run_batch(clean, online)
+    assert pipe.lag_s == pytest.approx(0.03)
+    common, i_on, i_off = np.intersect1d(on.stamp_ns, off.stamp_ns, return_indices=True)
+    assert len(common) > 0.9 * len(off)
+    # clean data: both estimate the same signal; they differ only by the bias of the lagged
+    # (asymmetric) window against the centred one, largest at the fast arm swings
+    np.testing.assert_allclose(on.q[i_on], off.q[i_off], atol=8e-3)
+    err = np.abs(on.torques[i_on] - off.torques[i_off])
+    assert np.percentile(err, 90) < 12.0
+    idx = truth_at(clean, common)
+    for res, i in ((on, i_on), (off, i_off)):
+        assert np.percentile(np.abs(res.torques[i] - clean.truth.torques[idx]), 90) < 9.0
+
+
+def test_bad_messages_are_counted_and_spare_valid_data(noisy):
+    s = noisy
+    _, reference = run_streaming(s)
+    pipe = Pipeline()
+    parts = []
+    msgs, handle, seat = arrival_order(s)
+    bad_every = 97
+    for n, (t, kind, k) in enumerate(msgs):
+        t = int(t)
+        if kind == 0:
+            if n % bad_every == 0:
+                pipe.push_joint_state(t + 1, ['ankle', 'knee'], [0.1, 0.2])            # names
+                pipe.push_joint_state(t + 2, s.joint_names, s.joint_position[k][:3])   # length
+                pipe.push_joint_state(t + 3, s.joint_names, np.full(7, np.nan))        # NaN
+                pipe.push_joint_state(0, s.joint_names, s.joint_position[k])           # zero
+                pipe.push_handle(t, 'base_link', handle[k % len(handle)])              # frame
+            pipe.push_joint_state(t, s.joint_names, s.joint_position[k])
+            if n % bad_every == 0 and k > 2:
+                pipe.push_joint_state(t - 5_000_000, s.joint_names, s.joint_position[k])  # back
+            parts.append(pipe.pop())
+        elif kind == 1:
+            pipe.push_handle(t, 'ergometer', handle[k])
+        else:
+            pipe.push_seat(t, 'ergometer', seat[k])
+    parts.append(pipe.flush())
+    res = Results.concatenate(parts)
+    np.testing.assert_array_equal(res.stamp_ns, reference.stamp_ns)
+    np.testing.assert_allclose(res.torques, reference.torques, rtol=1e-9, atol=1e-8)
+    diag = pipe.diagnostics()
+    js = diag['joint_states']
+    for key in ('rejected.unknown_names', 'rejected.length_mismatch', 'rejected.nonfinite',
+                'rejected.zero_stamp', 'rejected.backwards_stamp'):
+        assert js[key] > 0, key
+    assert diag['handle']['rejected.wrong_frame'] > 0
+
+
+def test_stalled_force_stream_gives_flagged_rows_then_recovers(noisy):
+    s = noisy
+    t0 = s.joint_stamp_ns[0]
+    stall = (s.seat_stamp_ns > t0 + 1.0e9) & (s.seat_stamp_ns < t0 + 2.5e9)
+    skip = {(2, k) for k in np.flatnonzero(stall)}
+    _, res = run_streaming(s, skip=skip)
+    stalled = (res.flags & (SyncFlag.SEAT_STALLED | SyncFlag.SEAT_MISSING)) != 0
+    assert stalled.any()
+    assert np.all(np.isnan(res.seat_fz[stalled]))
+    assert np.all(np.isnan(res.torques[stalled]))
+    after = res.stamp_ns > t0 + 3.0e9
+    assert np.isfinite(res.torques[after]).all()
+    assert np.isfinite(res.q).all()
+
+
+def test_unreachable_handle_is_rejected_with_reason(clean):
+    pos = clean.joint_position.copy()
+    pos[100:105, 5] += 0.5                      # handle 0.5 m beyond reach
+    pipe, res = run_batch(clean, position=pos)
+    assert pipe.diagnostics()['joint_states']['rejected.unreachable_pose'] == 5
+    assert np.isfinite(res.torques).all()
+    assert not set(clean.joint_stamp_ns[100:105]) & set(res.stamp_ns)
+
+
+def test_two_d_representation_and_paper_only(clean):
+    cfg = PipelineConfig(representation='2d', formulations=('paper',))
+    _, res = run_batch(clean, cfg)
+    assert res.moments.shape[1] == 0
+    np.testing.assert_array_equal(res.torques[:, [5, 7]], 0.0)
+
+
+def test_results_concatenate_preserves_rows(clean):
+    _, res = run_batch(clean)
+    half = len(res) // 2
+    parts = [Results(**{f.name: getattr(res, f.name)[sl] for f in dataclasses.fields(Results)})
+             for sl in (slice(0, half), slice(half, None))]
+    joined = Results.concatenate(parts)
+    np.testing.assert_array_equal(joined.torques, res.torques)
+    y7 = hand_position(res.q, P)[:, 1]
+    assert y7.max() == pytest.approx(0.20, abs=0.01)
