@@ -1,1 +1,1 @@
-"""Benchmarks, run by hand (`make bench` or `python -m bench.<name>`); figures go to docs/benchmarks.md."""
+"""Benchmarks, run by hand (`make bench`, `python -m bench.<name>`): see docs/benchmarks.md."""

@@ -10,11 +10,11 @@ import os
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
+import numpy as np
+import pinocchio as pin
 
-from bench.common import best_of, machine  # noqa: E402
-from ergorow_ros.model import paper_params, paper_torques  # noqa: E402
+from bench.common import best_of, machine
+from ergorow_ros.model import paper_params, paper_torques
 
 
 def pinocchio_chain():

@@ -53,7 +53,8 @@ def stroke_table(strokes: Sequence) -> str:
     return '\n'.join(rows)
 
 
-def _print_summary(summary, out=sys.stdout) -> None:
+def _print_summary(summary, out=None) -> None:
+    out = out or sys.stdout
     d = summary.diagnostics
     print(f'output bag: {summary.bag}', file=out)
     if summary.rrd:

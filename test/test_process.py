@@ -1,0 +1,137 @@
+"""Offline processing and the CLI on real bags, read back with independent readers."""
+
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+
+from mcap.reader import make_reader
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from ergorow_ros.bag import BagReader
+from ergorow_ros.cli import main
+from ergorow_ros.errors import BagError
+from ergorow_ros.ros.process import process_bag
+from ergorow_ros.ros.synth_bag import write_synth_bag
+from ergorow_ros.synth import SynthConfig, synthesize
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+@pytest.fixture(scope='module')
+def processed(tmp_path_factory):
+    out = tmp_path_factory.mktemp('out')
+    summary = process_bag(ROOT / 'bags' / 'scenario_a', out, progress=False,
+                          recording_id='test-process')
+    return summary
+
+
+def test_output_bag_holds_inputs_and_outputs_readable_by_rosbags(processed):
+    with AnyReader([processed.bag]) as reader:           # checks the RIHS01 type hashes
+        topics = {c.topic: c for c in reader.connections}
+        assert {'/joint_states', '/handle/wrench', '/seat/wrench', '/joint_torques',
+                '/joint_moments', '/kinematics/filtered', '/truth/joint_torques'} <= set(topics)
+        torques = {}
+        truth = {}
+        for conn, _, raw in reader.messages([topics['/joint_torques'],
+                                             topics['/truth/joint_torques']]):
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            (torques if conn.topic == '/joint_torques' else truth)[stamp] = np.array(msg.effort)
+            assert list(msg.name)[0] == 'ankle_x'
+    assert topics['/joint_states'].msgcount == processed.inputs['/joint_states']
+    common = sorted(set(torques) & set(truth))
+    assert len(common) > 0.9 * len(truth)
+    err = np.array([torques[t] - truth[t] for t in common])
+    # noisy sensors (0.3 deg, 1 mm, 3 N at 100/500 Hz) through the default filter
+    rmse = np.sqrt(np.mean(err**2, axis=0))
+    assert rmse[[0, 1, 2, 3]].max() < 80 and rmse[[4, 6]].max() < 20, rmse
+    np.testing.assert_allclose(np.array([torques[t] for t in common]),
+                               processed.results.torques[
+                                   np.searchsorted(processed.results.stamp_ns, common)])
+
+
+def test_output_bag_read_with_mcap_library(processed):
+    files = sorted(processed.bag.glob('*.mcap'))
+    with open(files[0], 'rb') as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == 'ros2'
+        summary = reader.get_summary()
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert channels['/joint_torques'].message_encoding == 'cdr'
+        assert 'offered_qos_profiles' in channels['/joint_states'].metadata
+        assert channels['/joint_torques'].metadata['topic_type_hash'].startswith('RIHS01_')
+        stats = summary.statistics
+        counts = stats.channel_message_counts
+        assert counts[channels['/joint_torques'].id] == len(processed.results)
+
+
+def test_strokes_and_rrd(processed):
+    assert len(processed.strokes) >= 4
+    for s in processed.strokes:
+        assert s.rate_spm == pytest.approx(26.0, abs=1.0)
+        assert s.peak_force_n == pytest.approx(950, abs=30)
+    assert processed.rrd.exists()
+    verify = subprocess.run([str(BIN / 'rerun'), 'rrd', 'verify', str(processed.rrd)],
+                            capture_output=True, text=True, timeout=120)
+    assert verify.returncode == 0, verify.stderr
+
+
+def test_truncated_bag_processes_what_is_intact(tmp_path):
+    streams = synthesize(SynthConfig(strokes=3, seed=5))
+    bag = write_synth_bag(streams, tmp_path / 'cut')
+    mcap = next(bag.glob('*.mcap'))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: int(len(data) * 0.6)])
+    (bag / 'metadata.yaml').unlink()
+    summary = process_bag(bag, tmp_path / 'out', progress=False, rerun=False)
+    assert summary.problems, 'the damage must be reported'
+    assert 0 < summary.inputs['/joint_states'] < len(streams.joint_stamp_ns)
+    assert len(summary.results) > 0.3 * len(streams.joint_stamp_ns)
+    assert BagReader(summary.bag).problems == []
+
+
+def test_not_a_bag_is_a_clear_error(tmp_path, capsys):
+    junk = tmp_path / 'junk.mcap'
+    junk.write_bytes(b'this is not an mcap file at all')
+    with pytest.raises(BagError, match='junk.mcap'):
+        process_bag(junk, tmp_path / 'out', progress=False)
+    assert main(['process', str(junk), '-o', str(tmp_path / 'out2'), '-q']) == 2
+    assert 'error' in capsys.readouterr().err
+
+
+def test_cli_synth_process_info_recover(tmp_path, capsys):
+    bag = tmp_path / 'b'
+    assert main(['synth', '-o', str(bag), '--scenario', 'B', '--strokes', '3',
+                 '--namespace', '/erg1']) == 0
+    assert main(['info', str(bag)]) == 0
+    assert '/erg1/joint_states' in capsys.readouterr().out
+    assert main(['process', str(bag), '-o', str(tmp_path / 'o'), '-q', '--no-rerun',
+                 '--paper-only', '--handle-height', '0.3']) == 0
+    out = capsys.readouterr().out
+    assert 'strokes:' in out and 'rate' in out
+    reader = BagReader(tmp_path / 'o' / 'b')
+    assert '/erg1/joint_torques' in reader.topics and '/erg1/joint_moments' in reader.topics
+    assert main(['recover', str(tmp_path / 'o' / 'b')]) == 0
+
+
+@pytest.mark.parametrize('command', ['process', 'synth', 'recover', 'info', 'demo'])
+def test_cli_help(command):
+    result = subprocess.run([str(BIN / 'ergorow'), command, '--help'], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0 and 'usage' in result.stdout
+
+
+def test_demo_command_prints_stroke_table(tmp_path, capsys):
+    assert main(['demo', '--bag', str(ROOT / 'bags' / 'scenario_b'),
+                 '--out', str(tmp_path / 'demo'), '-q']) == 0
+    out = capsys.readouterr().out
+    assert 'rerun' in out and 'stroke' in out
+    assert (tmp_path / 'demo' / 'scenario_b.rrd').exists()
+    shutil.rmtree(tmp_path / 'demo')
