@@ -22,7 +22,12 @@ from enum import IntFlag
 import numpy as np
 
 from ergorow_ros.errors import ShapeError
-from ergorow_ros.model.kinematics import check_q, joint_positions, shoulder_position
+from ergorow_ros.model.kinematics import (
+    check_q,
+    joint_positions,
+    shoulder_position,
+    spherical_direction,
+)
 from ergorow_ros.model.params import SegmentParams
 
 
@@ -79,18 +84,23 @@ def body_angles(theta_ankle: np.ndarray, theta_knee: np.ndarray,
 
 
 def anatomical_angles(q: np.ndarray, p: SegmentParams) -> dict[str, np.ndarray]:
-    """Anatomical angles of Fig. 4 and the elbow angle from q, each of shape ``(...)``."""
+    """Anatomical angles of the Fig. 4 caption and the elbow angle from q, each ``(...)``.
+
+    theta_ankle = q1 - alpha, theta_knee = q1 - q2, theta_lumbosacral = q3 - q2,
+    theta_thoracolumbar = q4 - q3 + pi; theta_elbow = pi - angle(u5, u7), the included angle
+    between upper arm and forearm (pi for straight arms), computed with arctan2 so that it
+    stays accurate near full extension.
+    """
     q = check_q(q)
-    pts = joint_positions(q, p)
-    upper = pts[..., 5, :] - pts[..., 4, :]
-    fore = pts[..., 6, :] - pts[..., 5, :]
-    cos_e = -np.sum(upper * fore, axis=-1) / (p.l[4] * p.l[5])
+    u5 = spherical_direction(q[..., 4], q[..., 5])
+    u7 = spherical_direction(q[..., 6], q[..., 7])
+    bend = np.arctan2(np.linalg.norm(np.cross(u5, u7), axis=-1), np.sum(u5 * u7, axis=-1))
     return {
         'ankle': q[..., 0] - p.foot_angle,
         'knee': q[..., 0] - q[..., 1],
         'lumbosacral': q[..., 2] - q[..., 1],
         'thoracolumbar': q[..., 3] - q[..., 2] + np.pi,
-        'elbow': np.arccos(np.clip(cos_e, -1.0, 1.0)),
+        'elbow': np.pi - bend,
     }
 
 

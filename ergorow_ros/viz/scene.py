@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ergorow_ros.model import joint_positions
-from ergorow_ros.model.kinematics import check_q, mirror_left, spherical_direction
+from ergorow_ros.model import joint_positions, reconstruction
+from ergorow_ros.model.kinematics import mirror_left
 from ergorow_ros.model.params import SegmentParams
 
 POINT_NAMES: tuple[str, ...] = (
@@ -85,24 +85,9 @@ def force_arrows(points: np.ndarray, handle_fy: np.ndarray, handle_fz: np.ndarra
 
 
 def anatomical_angles(q: np.ndarray, params: SegmentParams) -> np.ndarray:
-    """Anatomical angles of the Fig. 4 caption plus the elbow, shape ``(N, 5)`` in rad.
-
-    theta_ankle = q1 - alpha, theta_knee = q1 - q2, theta_lumbosacral = q3 - q2,
-    theta_thoracolumbar = q4 - q3 + pi, and theta_elbow = pi - angle(u5, u7), the included
-    angle between upper arm and forearm (pi for straight arms); alpha is
-    ``params.foot_angle``.
-    """
-    q = check_q(q)
-    u5 = spherical_direction(q[..., 4], q[..., 5])
-    u7 = spherical_direction(q[..., 6], q[..., 7])
-    bend = np.arctan2(np.linalg.norm(np.cross(u5, u7), axis=-1), np.sum(u5 * u7, axis=-1))
-    return np.stack([
-        q[..., 0] - params.foot_angle,
-        q[..., 0] - q[..., 1],
-        q[..., 2] - q[..., 1],
-        q[..., 3] - q[..., 2] + np.pi,
-        np.pi - bend,
-    ], axis=-1)
+    """The model's anatomical angles (Fig. 4 caption, plus the elbow) as ``(N, 5)`` in rad."""
+    angles = reconstruction.anatomical_angles(q, params)
+    return np.stack([angles[name] for name in ANATOMICAL_NAMES], axis=-1)
 
 
 def rail_strip(params: SegmentParams) -> np.ndarray:
