@@ -7,6 +7,8 @@ from collections.abc import Sequence
 from pathlib import Path
 import sys
 
+import numpy as np
+
 from ergorow_ros.errors import ErgorowError
 
 
@@ -53,6 +55,24 @@ def stroke_table(strokes: Sequence) -> str:
     return '\n'.join(rows)
 
 
+def cycle_table(results, strokes: Sequence, step_pct: int = 10) -> str:
+    """Paper torques T1..T8 over the stroke cycle: mean over strokes every ``step_pct`` %.
+
+    The drive is mapped to 0-40 % of the cycle and the recovery to 40-100 %, as in the
+    paper's figures.
+    """
+    from ergorow_ros.analytics import phase_profile
+    from ergorow_ros.model.dynamics import TORQUE_NAMES
+
+    profile = phase_profile(results.stamp_ns, results.torques, strokes, n_points=101)
+    rows = ['cycle %  ' + ' '.join(f'{n:>15s}' for n in TORQUE_NAMES)]
+    rows.append('         ' + ' '.join(f'{f"T{k} (N m)":>15s}' for k in range(1, 9)))
+    for pct in range(0, 100, step_pct):
+        k = int(np.argmin(np.abs(profile.phase_pct - pct)))
+        rows.append(f'{pct:6d}   ' + ' '.join(f'{v:15.1f}' for v in profile.mean[k]))
+    return '\n'.join(rows)
+
+
 def _print_summary(summary, out=None) -> None:
     out = out or sys.stdout
     d = summary.diagnostics
@@ -75,6 +95,9 @@ def _print_summary(summary, out=None) -> None:
           f'lumbar alerts: {summary.alerts}', file=out)
     if summary.strokes:
         print(stroke_table(summary.strokes), file=out)
+        print('\npaper torques over the cycle (mean of the complete strokes; drive 0-40 %):',
+              file=out)
+        print(cycle_table(summary.results, summary.strokes), file=out)
 
 
 def cmd_process(args: argparse.Namespace) -> int:
