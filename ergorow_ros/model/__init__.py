@@ -1,6 +1,8 @@
 """The 8-DOF Lagrangian rower model of Consiglieri & Pires, pure numpy.
 
-Public entry point for outside checks: :func:`paper_torques` (equation 5).
+Public entry point for outside checks: :func:`paper_torques` (equation 5). Beyond the paper:
+:func:`joint_loads` (Newton-Euler net joint moments), :func:`virtual_work_torques` and the
+subject scaling :func:`subject_params` / :func:`de_leva_params`.
 """
 
 from ergorow_ros.model.dynamics import (
@@ -26,18 +28,24 @@ from ergorow_ros.model.kinematics import (
     sagittal_points,
     shoulder_position,
 )
+from ergorow_ros.model.newton_euler import NE_JOINTS, JointLoads, joint_loads
 from ergorow_ros.model.params import SegmentParams, load_params, paper_params, params_from_dict
+from ergorow_ros.model.scaling import de_leva_params, subject_params
+from ergorow_ros.model.virtual_work import virtual_work_torques
 
 __all__ = [
     'A_INV',
     'JOINTS',
+    'NE_JOINTS',
     'SAGITTAL_DOFS',
     'TORQUE_NAMES',
     'A',
+    'JointLoads',
     'Representation',
     'SegmentParams',
     'com_positions',
     'coriolis',
+    'de_leva_params',
     'external_term',
     'forward_dynamics',
     'generalized_forces',
@@ -45,6 +53,7 @@ __all__ = [
     'hand_position',
     'hip_constraint_residual',
     'inertia_matrix',
+    'joint_loads',
     'joint_positions',
     'load_params',
     'paper_params',
@@ -52,4 +61,6 @@ __all__ = [
     'params_from_dict',
     'sagittal_points',
     'shoulder_position',
+    'subject_params',
+    'virtual_work_torques',
 ]
