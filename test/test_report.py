@@ -1,0 +1,132 @@
+"""``ergorow report``: phase profiles against exact signals, files written, CLI errors."""
+
+import csv
+from html.parser import HTMLParser
+from pathlib import Path
+
+from matplotlib.image import imread
+import numpy as np
+import pytest
+
+from ergorow_ros.analytics import Stroke
+from ergorow_ros.analytics.report import (
+    NE_KEYS,
+    bag_profile,
+    paper_figures,
+    run_report,
+    stroke_signals,
+)
+from ergorow_ros.cli import main
+from ergorow_ros.errors import ParameterError
+from ergorow_ros.model import paper_params
+from ergorow_ros.model.newton_euler import joint_loads
+from ergorow_ros.ros.synth_bag import write_synth_bag
+from ergorow_ros.stream.results import Results
+from ergorow_ros.synth import SynthConfig, handle_force, noiseless, seat_force, synthesize
+
+P = paper_params()
+
+
+def _truth_results(strokes=3, rate_hz=500.0):
+    cfg = noiseless(SynthConfig(scenario='A', strokes=strokes, kin_rate_hz=rate_hz))
+    t = synthesize(cfg).truth
+    loads = joint_loads(t.q, t.qd, t.qdd, t.seat_fz, t.handle_fy, t.handle_fz, P)
+    res = Results(t.stamp_ns, t.q, t.qd, t.qdd, t.seat_fz, t.handle_fy, t.handle_fz,
+                  t.torques, loads.moments)
+    complete = [Stroke(i, int(t.catch_ns[i]), int(t.finish_ns[i]), int(t.catch_ns[i + 1]),
+                       0.0, 0.0, int(t.catch_ns[i + 1])) for i in range(strokes - 1)]
+    return cfg, t, loads, res, complete
+
+
+def test_profiles_follow_the_exact_signals():
+    cfg, t, loads, res, strokes = _truth_results()
+    prof = bag_profile('A', Path('A'), res, strokes, P)
+    p = prof.profile.phase_pct
+    # t(p) of the paper's axis in s from the first catch: drive 0-40 %, recovery 40-100 %
+    t_s = np.where(p <= 40.0, p / 40.0 * 0.4 * cfg.period_s,
+                   0.4 * cfg.period_s + (p - 40.0) / 60.0 * 0.6 * cfg.period_s)
+    fy, fz = handle_force(t_s, cfg)
+    # linear interpolation of a 950 N bell at 2 ms steps: error below 0.1 N
+    np.testing.assert_allclose(prof.mean('F7y'), fy, atol=0.1)
+    np.testing.assert_allclose(prof.mean('F7z'), fz, atol=0.1)
+    np.testing.assert_allclose(prof.mean('F_seat'), seat_force(t_s, cfg), atol=0.1)
+    # identical strokes: spread only from interpolating at different sample offsets
+    assert prof.std('F7y').max() < 0.1
+    # angles in degrees: straight elbow at 10 %, y7(0) = 0.20 m (scenario A)
+    assert prof.mean('elbow')[10] == pytest.approx(180.0, abs=1e-3)
+    assert prof.mean('y7')[0] == pytest.approx(0.20, abs=2e-3)
+    # Newton-Euler columns: arms summed = the model's own paper layout (T5, T7 slots)
+    names, values = stroke_signals(res, P)
+    layout = loads.paper_layout()
+    np.testing.assert_allclose(values[:, names.index('NE_shoulder')], layout[:, 4], rtol=1e-12)
+    np.testing.assert_allclose(values[:, names.index('NE_elbow')], layout[:, 6], rtol=1e-12)
+    np.testing.assert_allclose(values[:, names.index('NE_lumbar')], loads.moments[:, 3, 0])
+
+
+def test_figures_have_units_and_the_drive_boundary():
+    _, _, _, res, strokes = _truth_results(strokes=2, rate_hz=200.0)
+    bags = [bag_profile('A', Path('A'), res, strokes, P),
+            bag_profile('B', Path('B'), res, strokes, P)]
+    entries = paper_figures(bags)
+    files = [e.file for e, _ in entries]
+    assert files[:7] == ['fig04_angles.png', 'fig05_elbow.png', 'fig06_handle_y7.png',
+                         'fig07_arm_coordinates.png', 'fig08_seat_force.png',
+                         'fig09_handle_forces.png', 'fig10_t6_t8.png']
+    assert 'fig11_12_torques_A.png' in files and 'fig11_12_torques_B.png' in files
+    assert [e.paper for e, _ in entries if e.file.startswith('fig11_12')] == [
+        'Fig. 11 (A-cycle)', 'Fig. 12 (B-cycle)']
+    assert 'fig13_torques_overlay.png' in files and 'ne_vs_paper_A.png' in files
+    for entry, make in entries:
+        fig = make()
+        for ax in fig.axes:
+            label = ax.get_ylabel()
+            assert '(' in label and label.endswith(')'), (entry.file, label)
+            assert ax.get_xlabel() == 'rowing cycle (%)'
+            assert any(np.allclose(line.get_xdata(), 40.0) for line in ax.lines), entry.file
+            assert ax.get_legend() is not None
+        if entry.file in ('fig04_angles.png', 'fig05_elbow.png', 'fig07_arm_coordinates.png'):
+            assert all('(deg)' in ax.get_ylabel() for ax in fig.axes)
+
+
+class _Links(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        self.refs += [a[k] for k in ('src', 'href') if k in a]
+
+
+def test_report_end_to_end_through_the_cli(tmp_path):
+    bag = write_synth_bag(synthesize(SynthConfig(scenario='B', strokes=4, seed=3)),
+                          tmp_path / 'b4')
+    out = tmp_path / 'report'
+    assert main(['report', str(bag), '-o', str(out), '--label', 'B cycle', '--dpi', '40',
+                 '-q']) == 0
+    pngs = sorted(p.name for p in out.glob('*.png'))
+    assert 'fig11_12_torques_B_cycle.png' in pngs and 'ne_vs_paper_B_cycle.png' in pngs
+    for name in pngs:
+        img = imread(out / name)
+        assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100
+    parser = _Links()
+    parser.feed((out / 'index.html').read_text(encoding='utf-8'))
+    files = {r for r in parser.refs if not r.startswith('#')}
+    assert files == {*pngs, 'summary.csv'}                 # relative links, nothing external
+    with (out / 'summary.csv').open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) >= 2 and {r['bag'] for r in rows} == {'B_cycle'}
+    assert all(float(r['peak_force_n']) == pytest.approx(950.0, abs=15.0) for r in rows)
+    assert all(-400.0 < float(r['peak_thoracolumbar_x_nm']) < -250.0 for r in rows)
+    assert {f'peak_{k.removeprefix("NE_")}_x_nm' for k in NE_KEYS[:4]} <= set(rows[0])
+
+
+def test_labels_and_bags_without_strokes(tmp_path):
+    with pytest.raises(ParameterError, match='--label'):
+        run_report(['a', 'b', '-o', str(tmp_path), '--label', 'x'])
+    with pytest.raises(SystemExit) as e:
+        run_report(['--help'])
+    assert e.value.code == 0
+    short = write_synth_bag(synthesize(SynthConfig(strokes=1)), tmp_path / 'one')
+    with pytest.raises(ParameterError, match='complete stroke'):
+        run_report([str(short), '-o', str(tmp_path / 'r'), '-q'])
