@@ -16,6 +16,7 @@ from ergorow_ros.analytics.report import (
     run_report,
     stroke_signals,
 )
+from ergorow_ros.analytics.report_figures import Curve, Panel, phase_figure, save_png
 from ergorow_ros.cli import main
 from ergorow_ros.errors import ParameterError
 from ergorow_ros.model import paper_params
@@ -86,6 +87,20 @@ def test_figures_have_units_and_the_drive_boundary():
             assert ax.get_legend() is not None
         if entry.file in ('fig04_angles.png', 'fig05_elbow.png', 'fig07_arm_coordinates.png'):
             assert all('(deg)' in ax.get_ylabel() for ax in fig.axes)
+
+
+def test_palette_png_keeps_the_picture(tmp_path):
+    p = np.linspace(0.0, 100.0, 101)
+    curves = tuple(Curve(f'c{k}', np.sin(p / 10 + k), 0.3 + 0 * p, color)
+                   for k, color in enumerate(('#1f77b4', '#d62728', '#2ca02c')))
+    fig = phase_figure(p, [Panel('(a)', 'x (m)', curves)], 'palette')
+    full = imread(save_png(fig, tmp_path / 'full.png', 60, colors=0))[..., :3]
+    pal = imread(save_png(fig, tmp_path / 'pal.png', 60, colors=64))[..., :3]
+    assert full.shape == pal.shape
+    assert len(np.unique(pal.reshape(-1, 3), axis=0)) <= 64
+    assert np.abs(full - pal).mean() < 0.01                  # colour values in [0, 1]
+    with pytest.raises(ParameterError, match='colors'):
+        save_png(fig, tmp_path / 'x.png', 60, colors=300)
 
 
 class _Links(HTMLParser):

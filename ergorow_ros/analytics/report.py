@@ -346,6 +346,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--handle-height', type=float, default=0.17,
                    help='handle height h in m when joint states carry no handle_height')
     p.add_argument('--dpi', type=float, default=90.0, help='PNG resolution (default 90)')
+    p.add_argument('--colors', type=int, default=128,
+                   help='PNG palette size, 0 for full colour (default 128)')
     p.add_argument('-q', '--quiet', action='store_true', help='no progress bars')
     return p
 
@@ -372,7 +374,7 @@ def run_report(argv: Sequence[str] | None = None) -> int:
         raise ParameterError('bags', list(args.bags), 'must contain a complete stroke')
     entries = []
     for entry, make in paper_figures(bags):
-        save_png(make(), out / entry.file, args.dpi)
+        save_png(make(), out / entry.file, args.dpi, args.colors)
         entries.append(entry)
     write_summary_csv(out / 'summary.csv', bags)
     write_index(out / 'index.html', bags, entries, skipped)

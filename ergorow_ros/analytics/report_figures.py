@@ -12,10 +12,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+import io
 from pathlib import Path
 
 from matplotlib.figure import Figure
 import numpy as np
+from PIL import Image
 
 from ergorow_ros.analytics.phase import PAPER_DRIVE_SHARE
 from ergorow_ros.errors import ParameterError, ShapeError
@@ -141,10 +143,26 @@ def phase_figure(phase_pct: np.ndarray, panels: Sequence[Panel], title: str,
     return fig
 
 
-def save_png(fig: Figure, path: str | Path, dpi: float = 90.0) -> Path:
-    """Render ``fig`` with Agg to the PNG file ``path`` at ``dpi``; return the path."""
+def save_png(fig: Figure, path: str | Path, dpi: float = 90.0, colors: int = 128) -> Path:
+    """Render ``fig`` with Agg to the PNG file ``path`` at ``dpi``; return the path.
+
+    ``colors`` > 0 stores an adaptive palette of that many colours (median cut, no dither),
+    which keeps the line art intact and makes the file 3-4 times smaller than full colour
+    (the translucent bands otherwise produce thousands of shades); 0 keeps full RGBA.
+    Pillow is matplotlib's own image dependency.
+    """
     if not dpi > 0:
         raise ParameterError('dpi', dpi, 'must be positive')
+    if not 0 <= colors <= 256:
+        raise ParameterError('colors', colors, 'must be in [0, 256]')
     path = Path(path)
-    fig.savefig(path, format='png', dpi=dpi)
+    if not colors:
+        fig.savefig(path, format='png', dpi=dpi)
+        return path
+    buf = io.BytesIO()
+    fig.savefig(buf, format='png', dpi=dpi)
+    buf.seek(0)
+    with Image.open(buf) as img:
+        img.convert('RGB').quantize(colors, method=Image.Quantize.MEDIANCUT,
+                                    dither=Image.Dither.NONE).save(path, optimize=True)
     return path
