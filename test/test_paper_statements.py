@@ -223,8 +223,9 @@ def test_drive_extrema_of_the_torques_at_the_handle_force_peak(truth, bags, scen
 @pytest.mark.parametrize('scenario', 'AB')
 def test_t5_t7_quiet_in_the_recovery(truth, scenario):
     # "In the recovery phase, T5 and T7 show no significant activity": taken as below 15 % of
-    # the drive peak (an order of magnitude down). Measured: A T5 21 N m (12 %), B 25 N m
-    # (9 %): the 30 N recoil at h, the arms' weight (c5 + c6) g = 15 N m and their inertia.
+    # the drive peak (an order of magnitude down). Measured: T5 22 N m (A, 13 %) and 30 N m
+    # (B, 11 %), T7 9 and 12 N m (4 %): the 30 N recoil at h, the arms' weight
+    # (c5 + c6) g = 15 N m and their inertia as they extend.
     _, t, phase = truth[scenario]
     rec = phase > 100 * DRIVE_SHARE
     for j in (4, 6):
