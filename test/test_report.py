@@ -56,6 +56,14 @@ def test_profiles_follow_the_exact_signals():
     # angles in degrees: straight elbow at 10 %, y7(0) = 0.20 m (scenario A)
     assert prof.mean('elbow')[10] == pytest.approx(180.0, abs=1e-3)
     assert prof.mean('y7')[0] == pytest.approx(0.20, abs=2e-3)
+    # per-stroke metrics: signed peaks of the paper torques and of the Newton-Euler moments,
+    # each under its own name
+    for m in prof.strokes:
+        in_stroke = (t.stamp_ns >= m.catch_ns) & (t.stamp_ns <= m.end_ns)
+        for name, x in (('T1', t.torques[:, 0]), ('T4', t.torques[:, 3]),
+                        ('NE_ankle', loads.moments[:, 0, 0])):
+            xs = x[in_stroke]
+            assert m.peak_loads[name] == pytest.approx(xs[np.argmax(np.abs(xs))], abs=1.0)
     # Newton-Euler columns: arms summed = the model's own paper layout (T5, T7 slots)
     names, values = stroke_signals(res, P)
     layout = loads.paper_layout()
@@ -132,8 +140,12 @@ def test_report_end_to_end_through_the_cli(tmp_path):
         rows = list(csv.DictReader(f))
     assert len(rows) >= 2 and {r['bag'] for r in rows} == {'B_cycle'}
     assert all(float(r['peak_force_n']) == pytest.approx(950.0, abs=15.0) for r in rows)
-    assert all(-400.0 < float(r['peak_thoracolumbar_x_nm']) < -250.0 for r in rows)
-    assert {f'peak_{k.removeprefix("NE_")}_x_nm' for k in NE_KEYS[:4]} <= set(rows[0])
+    # scenario B, truth: T4 -328, T5 -285, NE shoulder +408 N m; per-stroke extremes of
+    # noisy signals exceed those by the noise
+    assert all(-400.0 < float(r['peak_T4_nm']) < -300.0 for r in rows)
+    assert all(-320.0 < float(r['peak_T5_nm']) < -270.0 for r in rows)
+    assert all(370.0 < float(r['peak_NE_shoulder_nm']) < 460.0 for r in rows)
+    assert {f'peak_{k}_nm' for k in NE_KEYS} <= set(rows[0])
 
 
 def test_labels_and_bags_without_strokes(tmp_path):

@@ -27,7 +27,7 @@ import tempfile
 
 import numpy as np
 
-from ergorow_ros.analytics import PhaseProfile, StrokeSummary, phase_profile
+from ergorow_ros.analytics import Channels, PhaseProfile, StrokeSummary, phase_profile, summarise
 from ergorow_ros.analytics.report_figures import (
     COLORS,
     LINESTYLES,
@@ -45,6 +45,7 @@ from ergorow_ros.ros.process import process_bag
 from ergorow_ros.stream.inputs import InputConfig
 from ergorow_ros.stream.pipeline import PipelineConfig
 from ergorow_ros.stream.results import Results
+from ergorow_ros.stream.strokes import handle_motion
 
 ANGLE_KEYS = ('ankle', 'knee', 'lumbosacral', 'thoracolumbar', 'elbow')
 NE_KEYS = ('NE_ankle', 'NE_knee', 'NE_hip', 'NE_lumbar', 'NE_shoulder', 'NE_elbow')
@@ -123,9 +124,18 @@ class BagProfile:
 
 def bag_profile(label: str, path: Path, results: Results, strokes: Sequence[StrokeSummary],
                 params: SegmentParams) -> BagProfile:
-    """Average :func:`stroke_signals` over ``strokes`` (catch, finish, next catch stamps)."""
+    """Average :func:`stroke_signals` over ``strokes`` (catch, finish, next catch stamps).
+
+    The per-stroke metrics are recomputed with :func:`~ergorow_ros.analytics.summarise` on
+    the same stroke limits, with the torques and moments as load channels named
+    ``T1``..``T8`` and ``NE_ankle``..``NE_elbow`` (unambiguous in ``summary.csv``).
+    """
     names, values = stroke_signals(results, params)
-    return BagProfile(label, Path(path), tuple(strokes), names,
+    load = [i for i, n in enumerate(names) if n.startswith(('T', 'NE_'))]
+    y7, vy7 = handle_motion(results, params)
+    metrics = summarise(results.stamp_ns, strokes, y7, results.handle_fy, vy7,
+                        loads=Channels(tuple(names[i] for i in load), values[:, load]))
+    return BagProfile(label, Path(path), tuple(metrics), names,
                       phase_profile(results.stamp_ns, values, strokes))
 
 
