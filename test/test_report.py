@@ -28,8 +28,8 @@ from ergorow_ros.synth import SynthConfig, handle_force, noiseless, seat_force, 
 P = paper_params()
 
 
-def _truth_results(strokes=3, rate_hz=500.0):
-    cfg = noiseless(SynthConfig(scenario='A', strokes=strokes, kin_rate_hz=rate_hz))
+def _truth_results(strokes=3, rate_hz=500.0, scenario='A'):
+    cfg = noiseless(SynthConfig(scenario=scenario, strokes=strokes, kin_rate_hz=rate_hz))
     t = synthesize(cfg).truth
     loads = joint_loads(t.q, t.qd, t.qdd, t.seat_fz, t.handle_fy, t.handle_fz, P)
     res = Results(t.stamp_ns, t.q, t.qd, t.qdd, t.seat_fz, t.handle_fy, t.handle_fz,
@@ -73,9 +73,10 @@ def test_profiles_follow_the_exact_signals():
 
 
 def test_figures_have_units_and_the_drive_boundary():
-    _, _, _, res, strokes = _truth_results(strokes=2, rate_hz=200.0)
-    bags = [bag_profile('A', Path('A'), res, strokes, P),
-            bag_profile('B', Path('B'), res, strokes, P)]
+    bags = []
+    for scenario in 'BA':                 # B first: the figure number follows h, not order
+        _, _, _, res, strokes = _truth_results(strokes=2, rate_hz=200.0, scenario=scenario)
+        bags.append(bag_profile(scenario, Path(scenario), res, strokes, P))
     entries = paper_figures(bags)
     files = [e.file for e, _ in entries]
     assert files[:7] == ['fig04_angles.png', 'fig05_elbow.png', 'fig06_handle_y7.png',
@@ -83,7 +84,7 @@ def test_figures_have_units_and_the_drive_boundary():
                          'fig09_handle_forces.png', 'fig10_t6_t8.png']
     assert 'fig11_12_torques_A.png' in files and 'fig11_12_torques_B.png' in files
     assert [e.paper for e, _ in entries if e.file.startswith('fig11_12')] == [
-        'Fig. 11 (A-cycle)', 'Fig. 12 (B-cycle)']
+        'Fig. 12 (B-cycle, h = 0.30 m)', 'Fig. 11 (A-cycle, h = 0.17 m)']
     assert 'fig13_torques_overlay.png' in files and 'ne_vs_paper_A.png' in files
     for entry, make in entries:
         fig = make()

@@ -46,6 +46,7 @@ from ergorow_ros.stream.inputs import InputConfig
 from ergorow_ros.stream.pipeline import PipelineConfig
 from ergorow_ros.stream.results import Results
 from ergorow_ros.stream.strokes import handle_motion
+from ergorow_ros.synth import SCENARIO_HEIGHTS
 
 ANGLE_KEYS = ('ankle', 'knee', 'lumbosacral', 'thoracolumbar', 'elbow')
 NE_KEYS = ('NE_ankle', 'NE_knee', 'NE_hip', 'NE_lumbar', 'NE_shoulder', 'NE_elbow')
@@ -56,6 +57,8 @@ JOINT_TITLES = ('ankle', 'knee', 'hip = lumbo-sacral', 'lumbar = thoraco-lumbar'
 TORQUE_LABELS = {'T1': 'T1 ankle', 'T2': 'T2 knee', 'T3': 'T3 lower torso',
                  'T4': 'T4 lumbar', 'T5': 'T5 shoulder', 'T6': 'T6 shoulder z',
                  'T7': 'T7 elbow', 'T8': 'T8 elbow z'}
+HEIGHT_MATCH_M = 0.02
+"""A bag whose mean handle height is this close to a scenario's h is labelled as it."""
 PAPER_T6_BOUND_NM = 0.013
 PAPER_T8_BOUND_NM = 0.1
 """Scales of the paper's Fig. 10: (a) T6 < 0.013 N m, (b) T8 < 0.1 N m."""
@@ -65,18 +68,19 @@ def stroke_signals(results: Results, params: SegmentParams) -> tuple[tuple[str, 
                                                                      np.ndarray]:
     """Per-sample signals of the figures: names and an (N, K) array (deg, m, N, N m).
 
-    Anatomical angles of Fig. 4-5 and q5..q8 in degrees, the handle displacement y7 (m) from
+    Anatomical angles of Fig. 4-5 and q5..q8 in degrees, the hand position y7, z7 (m) from
     the forward kinematics of the filtered q, the forces, T1..T8 and, when the results hold
     them, the Newton-Euler x-moments at ankle, knee, hip, lumbar, shoulder and elbow, the
     two arms summed (so that they compare with T5 and T7).
     """
     ang = anatomical_angles(results.q, params)
     columns = [np.degrees(ang[k]) for k in ANGLE_KEYS]
-    columns.append(hand_position(results.q, params)[:, 1])
+    hand = hand_position(results.q, params)
+    columns += [hand[:, 1], hand[:, 2]]
     columns += list(np.degrees(results.q[:, 4:8]).T)
     columns += [results.seat_fz, results.handle_fy, results.handle_fz]
     columns += list(results.torques.T)
-    names = [*ANGLE_KEYS, 'y7', 'q5', 'q6', 'q7', 'q8', 'F_seat', 'F7y', 'F7z',
+    names = [*ANGLE_KEYS, 'y7', 'z7', 'q5', 'q6', 'q7', 'q8', 'F_seat', 'F7y', 'F7z',
              *(f'T{k}' for k in range(1, 9))]
     if results.moments.shape[1] == len(NE_JOINTS):
         mx = results.moments[:, :, 0]
@@ -169,6 +173,14 @@ def _title(text: str, bags: Sequence[BagProfile]) -> str:
             f'{", ".join(b.legend for b in bags)}')
 
 
+def _torque_figure(h: float) -> str:
+    """The paper's torque figure for a handle height ``h`` (m): 11 for A, 12 for B."""
+    for figure, cycle in (('Fig. 11', 'A'), ('Fig. 12', 'B')):
+        if abs(h - SCENARIO_HEIGHTS[cycle]) <= HEIGHT_MATCH_M:
+            return f'{figure} ({cycle}-cycle, h = {SCENARIO_HEIGHTS[cycle]:.2f} m)'
+    return f'Figs. 11-12 (h = {h:.2f} m)'
+
+
 def paper_figures(bags: Sequence[BagProfile]) -> list[tuple[FigureEntry, Callable]]:
     """The figures of the report: entries and zero-argument figure factories."""
     phase = bags[0].profile.phase_pct
@@ -229,9 +241,8 @@ def paper_figures(bags: Sequence[BagProfile]) -> list[tuple[FigureEntry, Callabl
          Panel('(b) elbow, z', 'T8 (N m)', _per_bag(bags, 'T8'),
                ((PAPER_T8_BOUND_NM, 'paper scale ±0.1'), (-PAPER_T8_BOUND_NM, '_nolegend_')))],
         'Fig. 10 - T6 and T8', ncols=2)
-    for i, b in enumerate(bags):
-        paper = ('Fig. 11 (A-cycle)', 'Fig. 12 (B-cycle)')[i] if len(bags) <= 2 \
-            else 'Figs. 11-12'
+    for b in bags:
+        paper = _torque_figure(float(np.mean(b.mean('z7'))))
         add(f'fig11_12_torques_{b.label}.png', paper,
             f'Paper torques of {b.label}: (a) T1-T3 (ankle, knee, lower torso), '
             '(b) T4, T5, T7 (lumbar, shoulder, elbow), x components.',
