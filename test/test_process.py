@@ -135,3 +135,16 @@ def test_demo_command_prints_stroke_table(tmp_path, capsys):
     assert 'rerun' in out and 'stroke' in out
     assert (tmp_path / 'demo' / 'scenario_b.rrd').exists()
     shutil.rmtree(tmp_path / 'demo')
+
+
+def test_stroke_summaries_recorded_in_output_bag(processed):
+    with AnyReader([processed.bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/strokes']
+        msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+    strokes = [m.status[0] for m in msgs if m.status[0].name == 'ergorow/stroke']
+    assert len(strokes) == len(processed.strokes)
+    for status, summary in zip(strokes, processed.strokes):
+        values = {kv.key: kv.value for kv in status.values}
+        assert float(values['rate_spm']) == pytest.approx(summary.rate_spm)
+        assert float(values['work_j']) == pytest.approx(summary.work_j)
+        assert 'peak.thoracolumbar_x_nm' in values

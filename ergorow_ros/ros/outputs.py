@@ -8,7 +8,10 @@ Output topics (relative names, so a namespace per ergometer works):
   ``<joint>_<axis>`` for the joints of ``NE_JOINTS`` and axes x, y, z (ergometer frame),
   effort in N m;
 * ``kinematics/filtered`` (sensor_msgs/JointState): names ``q1..q8``, position = q (rad),
-  velocity = qd (rad/s), effort = qdd (rad/s^2).
+  velocity = qd (rad/s), effort = qdd (rad/s^2);
+* ``strokes`` (diagnostic_msgs/DiagnosticArray): one message per complete stroke (status
+  ``ergorow/stroke``, metrics as key-values) and per lumbar-load alert start/end (status
+  ``ergorow/lumbar_alert``).
 
 Every header stamp is the stamp of the kinematic sample. Unused ``position``/``velocity``
 arrays are filled with NaN rather than left empty: rosbags 0.11.9 cannot deserialise the CDR
@@ -22,16 +25,19 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from ergorow_ros.analytics import AlertEvent, StrokeSummary
 from ergorow_ros.model.dynamics import TORQUE_NAMES
 from ergorow_ros.model.newton_euler import NE_JOINTS
 from ergorow_ros.ros import convert
 from ergorow_ros.stream.results import Results
 from ergorow_ros.topics import (
+    DIAGNOSTIC_ARRAY_TYPE,
     GENERALIZED_NAMES,
     JOINT_MOMENTS,
     JOINT_STATE_TYPE,
     JOINT_TORQUES,
     KINEMATICS,
+    STROKES,
 )
 
 MOMENT_NAMES: tuple[str, ...] = tuple(f'{j}_{a}' for j in NE_JOINTS for a in 'xyz')
@@ -42,7 +48,10 @@ OUTPUT_TOPICS: dict[str, str] = {
     JOINT_MOMENTS: JOINT_STATE_TYPE,
     KINEMATICS: JOINT_STATE_TYPE,
 }
-"""Output topic -> message type."""
+"""Per-sample output topic -> message type."""
+
+EVENT_TOPICS: dict[str, str] = {STROKES: DIAGNOSTIC_ARRAY_TYPE}
+"""Event output topic (per stroke, per alert) -> message type."""
 
 _NAN8 = [float('nan')] * 8
 _NAN_MOMENTS = [float('nan')] * len(MOMENT_NAMES)
@@ -63,3 +72,43 @@ def encode_results(results: Results) -> Iterator[tuple[str, int, bytes]]:
         if has_moments:
             yield JOINT_MOMENTS, t, convert.encode(convert.joint_state(
                 t, MOMENT_NAMES, _NAN_MOMENTS, _NAN_MOMENTS, results.moments[k].ravel()))
+
+
+STROKE_STATUS = 'ergorow/stroke'
+ALERT_STATUS = 'ergorow/lumbar_alert'
+
+
+def stroke_message(summary: StrokeSummary) -> tuple[int, bytes]:
+    """A per-stroke summary as a DiagnosticArray (stamped at the catch) for ``strokes``.
+
+    One status named ``ergorow/stroke`` whose key-values are the metrics of
+    :class:`~ergorow_ros.analytics.StrokeSummary` (SI units in the key names) and the peak
+    torques and moments (``peak.<name>_nm``, phase ``peak_phase.<name>_pct``).
+    """
+    values = {
+        'index': summary.index, 'catch_ns': summary.catch_ns, 'finish_ns': summary.finish_ns,
+        'end_ns': summary.end_ns, 'rate_spm': summary.rate_spm, 'drive_s': summary.drive_s,
+        'recovery_s': summary.recovery_s, 'ratio': summary.ratio,
+        'drive_length_m': summary.drive_length_m, 'peak_force_n': summary.peak_force_n,
+        'mean_force_n': summary.mean_force_n, 'work_j': summary.work_j,
+        'drive_power_w': summary.drive_power_w, 'stroke_power_w': summary.stroke_power_w,
+        'peak_power_w': summary.peak_power_w}
+    values.update({f'peak.{k}_nm': v for k, v in summary.peak_loads.items()})
+    values.update({f'peak_phase.{k}_pct': v for k, v in summary.peak_load_phase_pct.items()})
+    msg = convert.diagnostic_array(summary.catch_ns, [(
+        STROKE_STATUS, 'ok', f'stroke {summary.index}: {summary.rate_spm:.1f} spm, '
+        f'{summary.work_j:.0f} J', values)])
+    return summary.catch_ns, convert.encode(msg)
+
+
+def alert_status(alert: AlertEvent) -> tuple[str, str, str, dict]:
+    """A lumbar-load alert event as a DiagnosticStatus tuple (WARN while active)."""
+    level = 'warn' if alert.kind == 'start' else 'ok'
+    return (ALERT_STATUS, level, f'{alert.name} load {alert.kind}: peak {alert.peak_nm:.0f} N m',
+            {'onset_ns': alert.onset_ns, 'peak_nm': alert.peak_nm, 'peak_ns': alert.peak_ns})
+
+
+def alert_message(alert: AlertEvent) -> tuple[int, bytes]:
+    """A lumbar-load alert event as a DiagnosticArray for the ``strokes`` topic."""
+    return alert.stamp_ns, convert.encode(convert.diagnostic_array(alert.stamp_ns,
+                                                                   [alert_status(alert)]))

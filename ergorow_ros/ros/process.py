@@ -24,12 +24,12 @@ from ergorow_ros.bag import BagMessage, BagReader, BagWriter
 from ergorow_ros.errors import BagError
 from ergorow_ros.model.params import SegmentParams
 from ergorow_ros.ros import convert
-from ergorow_ros.ros.outputs import encode_results
+from ergorow_ros.ros.outputs import alert_message, encode_results, stroke_message
 from ergorow_ros.ros.recording import INPUT_TOPICS, open_recording
 from ergorow_ros.stream.pipeline import Pipeline, PipelineConfig
 from ergorow_ros.stream.results import Results
-from ergorow_ros.stream.strokes import StrokeTracker
-from ergorow_ros.topics import DIAGNOSTICS, HANDLE_WRENCH, JOINT_STATES, SEAT_WRENCH
+from ergorow_ros.stream.strokes import StrokeReport, StrokeTracker
+from ergorow_ros.topics import DIAGNOSTICS, HANDLE_WRENCH, JOINT_STATES, SEAT_WRENCH, STROKES
 
 CHUNK_NS = 500_000_000
 """Inputs are pushed to the pipeline in chunks of this much log time."""
@@ -120,11 +120,17 @@ class _Feeder:
                      np.stack([r[2] for r in rows]))
 
 
-def _write_outputs(writer: BagWriter, namespace: str, results: Results, log_offset_ns: int,
-                   lag_ns: int) -> int:
+def _write_outputs(writer: BagWriter, namespace: str, results: Results, report: StrokeReport,
+                   log_offset_ns: int, lag_ns: int) -> int:
+    """Write one chunk's outputs, logged when the node would have published them."""
     count = 0
     for topic, stamp, data in encode_results(results):
         writer.write(f'{namespace}/{topic}', data, stamp + lag_ns + log_offset_ns)
+        count += 1
+    events = [stroke_message(s) for s in report.summaries]
+    events += [alert_message(a) for a in report.alerts]
+    for stamp, data in events:
+        writer.write(f'{namespace}/{STROKES}', data, stamp + log_offset_ns)
         count += 1
     return count
 
@@ -170,17 +176,16 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                 summary.inputs[msg.topic] = summary.inputs.get(msg.topic, 0) + 1
             feeder.feed(chunk)
             res = pipeline.pop()
-            tracker.push(res)
             parts.append(res)
-            summary.outputs += _write_outputs(writer, namespace, res, feeder.clock_offset_ns,
-                                              lag_ns)
+            summary.outputs += _write_outputs(writer, namespace, res, tracker.push(res),
+                                              feeder.clock_offset_ns, lag_ns)
             bar.update(len(chunk))
         res = pipeline.flush()
-        tracker.push(res)
-        tracker.close()
         parts.append(res)
-        summary.outputs += _write_outputs(writer, namespace, res, feeder.clock_offset_ns,
-                                          lag_ns)
+        summary.outputs += _write_outputs(writer, namespace, res, tracker.push(res),
+                                          feeder.clock_offset_ns, lag_ns)
+        summary.outputs += _write_outputs(writer, namespace, Results.empty(), tracker.close(),
+                                          feeder.clock_offset_ns, lag_ns)
     bar.close()
     summary.results = Results.concatenate(parts)
     summary.strokes = tracker.summaries

@@ -11,7 +11,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from ergorow_ros.bag import RELIABLE, SENSOR_DATA, BagWriter, QosProfile
-from ergorow_ros.ros.outputs import OUTPUT_TOPICS
+from ergorow_ros.ros.outputs import EVENT_TOPICS, OUTPUT_TOPICS
 from ergorow_ros.topics import (
     DIAGNOSTIC_ARRAY_TYPE,
     DIAGNOSTICS,
@@ -56,7 +56,7 @@ def open_recording(path: str | Path, *, resolve: Callable[[str], str] = absolute
     input_qos = input_qos or {}
     for topic, msgtype in INPUT_TOPICS.items():
         writer.add_topic(resolve(topic), msgtype, input_qos.get(topic, (SENSOR_DATA,)))
-    for topic, msgtype in {**OUTPUT_TOPICS, **(extra_topics or {})}.items():
+    for topic, msgtype in {**OUTPUT_TOPICS, **EVENT_TOPICS, **(extra_topics or {})}.items():
         writer.add_topic(resolve(topic), msgtype, (RELIABLE,))
     writer.add_topic(DIAGNOSTICS, DIAGNOSTIC_ARRAY_TYPE, (RELIABLE,))
     return writer
