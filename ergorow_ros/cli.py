@@ -26,8 +26,9 @@ def _pipeline_config(args: argparse.Namespace):
 
 def _add_pipeline_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group('pipeline')
-    g.add_argument('--window-s', type=float, default=0.12,
-                   help='local-polynomial window in s (default 0.12)')
+    g.add_argument('--window-s', type=float, default=0.15,
+                   help='local-polynomial window in s (default 0.15: with the default lag, '
+                        'the centred window of docs/benchmarks.md)')
     g.add_argument('--order', type=int, default=3, help='polynomial order (default 3)')
     g.add_argument('--lag-s', type=float, default=None,
                    help='estimator lag in s (default window/2: zero-phase, centred)')
@@ -46,7 +47,7 @@ def stroke_table(strokes: Sequence) -> str:
              f'{"W":>6} {"N m":>7} {"N m":>7} {"N m":>7}')
     rows = [head, units]
     for s in strokes:
-        lumbar = s.peak_loads.get('lumbar_x', float('nan'))
+        lumbar = s.peak_loads.get('ne_lumbar_x', float('nan'))
         rows.append(
             f'{s.index:>6d} {s.rate_spm:6.1f} {s.drive_s:6.2f} {s.recovery_s:6.2f} '
             f'{s.ratio:5.2f} {s.drive_length_m:6.2f} {s.peak_force_n:6.0f} {s.work_j:6.0f} '
@@ -168,14 +169,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _delegate(module: str, function: str):
-    def run(args: argparse.Namespace) -> int:
-        import importlib
-
-        return int(getattr(importlib.import_module(module), function)(args.rest) or 0)
-    return run
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ergorow``."""
     parser = argparse.ArgumentParser(
@@ -221,20 +214,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('-q', '--quiet', action='store_true')
     p.set_defaults(func=cmd_demo)
 
-    for name, module, function, text in (
-            ('replay', 'ergorow_ros.ros.replay', 'run_replay',
-             "publish a bag's messages with the recorded timing"),
-            ('node', 'ergorow_ros.ros.node', 'run_node', 'run the live node'),
-            ('report', 'ergorow_ros.analytics.report', 'run_report',
-             "figures in the manner of the paper's Figures 4-13")):
-        p = sub.add_parser(name, help=text, add_help=False)
-        p.add_argument('rest', nargs=argparse.REMAINDER)
-        p.set_defaults(func=_delegate(module, function))
+    for name, text in (('replay', "publish a bag's messages with the recorded timing"),
+                       ('node', 'run the live node'),
+                       ('report', "figures in the manner of the paper's Figures 4-13")):
+        sub.add_parser(name, help=f'{text} (see ergorow {name} --help)', add_help=False)
     return parser
+
+
+DELEGATED = {'replay': ('ergorow_ros.ros.replay', 'run_replay'),
+             'node': ('ergorow_ros.ros.node', 'run_node'),
+             'report': ('ergorow_ros.analytics.report', 'run_report')}
+"""Subcommands with parsers of their own: they get every argument after their name."""
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ergorow`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in DELEGATED:
+        import importlib
+
+        module, function = DELEGATED[argv[0]]
+        try:
+            return int(getattr(importlib.import_module(module), function)(argv[1:]) or 0)
+        except ErgorowError as exc:
+            print(f'ergorow {argv[0]}: error: {exc}', file=sys.stderr)
+            return 2
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

@@ -58,7 +58,8 @@ class PipelineConfig:
 
     Attributes
     ----------
-    filt : the one local-polynomial filter of kinematics and forces (window, order, lag).
+    filt : the one local-polynomial filter of kinematics and forces (window, order, lag);
+        default a 0.20 s cubic with a 60 ms lag (selection in docs/benchmarks.md).
     gap_factor : a pause longer than this many nominal periods resets a stream.
     stall_timeout_s : a force stream trailing the joint stream by more than this is stalled.
     max_buffer_s : bound of every buffer, in s of stamp time.
@@ -68,7 +69,7 @@ class PipelineConfig:
     frame_id : the frame wrench messages must be expressed in.
     """
 
-    filt: LocalPolyFilter = field(default_factory=lambda: LocalPolyFilter(0.12, 3, 0.06))
+    filt: LocalPolyFilter = field(default_factory=lambda: LocalPolyFilter(0.20, 3, 0.06))
     gap_factor: float = 3.0
     stall_timeout_s: float = 0.5
     max_buffer_s: float = 10.0
