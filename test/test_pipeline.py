@@ -110,7 +110,7 @@ def test_generalized_and_anatomical_inputs_agree(clean):
     q = clean.truth.q
     _, gen = run_batch(clean, names=list(GENERALIZED_NAMES), position=q)
     np.testing.assert_array_equal(gen.stamp_ns, anat.stamp_ns)
-    np.testing.assert_allclose(gen.torques, anat.torques, atol=1e-6)
+    np.testing.assert_allclose(gen.torques, anat.torques, atol=1e-4)  # rounding x 1/dt^2
 
 
 def test_name_map_adapts_sensor_names(clean):

@@ -117,3 +117,26 @@ def test_slight_overreach_within_tolerance_is_clipped():
     rec = reconstruct(*(a[0] for a in args[:4]), y7, h, P, tolerance=1e-3)
     assert rec.valid
     assert rec.elbow_angle == pytest.approx(np.pi)
+
+
+def test_seat_projection_lands_on_constraint_and_keeps_relative_angles():
+    from ergorow_ros.model.reconstruction import project_seat_constraint
+
+    q = plausible_q(300)
+    _, args = inputs(q)
+    noisy = [a + RNG.normal(0, np.radians(0.5), a.shape) for a in args[:4]]
+    raw = reconstruct(*noisy, *args[4:], P)
+    fixed = reconstruct(*noisy, *args[4:], P, enforce_seat=True)
+    np.testing.assert_array_equal(fixed.hip_residual, raw.hip_residual)  # measured, reported
+    assert np.abs(raw.hip_residual).max() > 1e-3
+    np.testing.assert_allclose(P.l[0] * np.sin(fixed.q[:, 0]) - P.l[1] * np.sin(fixed.q[:, 1]),
+                               0.0, atol=1e-12)
+    # the nearest point: the correction is along the constraint gradient and small
+    dq = fixed.q[:, :2] - raw.q[:, :2]
+    grad = np.stack([P.l[0] * np.cos(raw.q[:, 0]), -P.l[1] * np.cos(raw.q[:, 1])], axis=1)
+    cross = dq[:, 0] * grad[:, 1] - dq[:, 1] * grad[:, 0]
+    assert np.abs(cross).max() < 1e-5
+    np.testing.assert_allclose(fixed.q[:, 2] - fixed.q[:, 1], raw.q[:, 2] - raw.q[:, 1])
+    np.testing.assert_allclose(fixed.q[:, 3] - fixed.q[:, 2], raw.q[:, 3] - raw.q[:, 2])
+    q1, q2 = project_seat_constraint(q[:, 0], q[:, 1], P)          # already on it: unchanged
+    np.testing.assert_allclose(np.stack([q1, q2], 1), q[:, :2], atol=1e-12)

@@ -83,6 +83,28 @@ def body_angles(theta_ankle: np.ndarray, theta_knee: np.ndarray,
     return np.stack(np.broadcast_arrays(q1, q2, q3, q4), axis=-1)
 
 
+def project_seat_constraint(q1: np.ndarray, q2: np.ndarray, p: SegmentParams,
+                            iterations: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest (q1, q2) on the seat constraint l1 sin q1 = l2 sin q2 (section 2.1).
+
+    Minimum-norm Gauss-Newton steps dq = -c g / |g|^2 with c = l1 sin q1 - l2 sin q2 and
+    g = (l1 cos q1, -l2 cos q2); quadratic convergence, three steps reach rounding for
+    sensor-size residuals. Measured angles rarely satisfy the constraint exactly; without
+    the projection, the hip-height error would be differentiated into false vertical
+    accelerations of the upper body in the open-chain (Newton-Euler) dynamics.
+    """
+    q1 = np.array(q1, dtype=float, copy=True)
+    q2 = np.array(q2, dtype=float, copy=True)
+    l1, l2 = p.l[0], p.l[1]
+    for _ in range(iterations):
+        c = l1 * np.sin(q1) - l2 * np.sin(q2)
+        g1, g2 = l1 * np.cos(q1), -l2 * np.cos(q2)
+        scale = c / (g1 * g1 + g2 * g2)
+        q1 -= scale * g1
+        q2 -= scale * g2
+    return q1, q2
+
+
 def anatomical_angles(q: np.ndarray, p: SegmentParams) -> dict[str, np.ndarray]:
     """Anatomical angles of the Fig. 4 caption and the elbow angle from q, each ``(...)``.
 
@@ -142,7 +164,7 @@ def reconstruct(theta_ankle: np.ndarray, theta_knee: np.ndarray,
                 handle_y: np.ndarray, handle_z: np.ndarray, p: SegmentParams, *,
                 q5: np.ndarray | None = None, flare: np.ndarray | float = 0.0,
                 elbow_measured: np.ndarray | None = None,
-                tolerance: float = 1e-3) -> Reconstruction:
+                tolerance: float = 1e-3, enforce_seat: bool = False) -> Reconstruction:
     """Reconstruct q1..q8 from anatomical angles and the handle (section 3.1).
 
     Parameters
@@ -156,6 +178,9 @@ def reconstruct(theta_ankle: np.ndarray, theta_knee: np.ndarray,
     elbow_measured : (...) measured elbow angle, used only for ``elbow_residual``.
     tolerance : slack, in m for the reach and in units of the argument for arccos, within
         which values are clipped instead of flagged.
+    enforce_seat : project (q1, q2) on the seat constraint (:func:`project_seat_constraint`)
+        and carry the change of q2 into q3, q4 (the measured relative angles are kept);
+        ``hip_residual`` then reports the measured inconsistency before the projection.
 
     Notes
     -----
@@ -168,6 +193,11 @@ def reconstruct(theta_ankle: np.ndarray, theta_knee: np.ndarray,
         theta_ankle, theta_knee, theta_lumbosacral, theta_thoracolumbar, handle_y, handle_z)))
     shape = arrays[0].shape
     q14 = body_angles(*arrays[:4], p)
+    hip = p.l[0] * np.sin(q14[..., 0]) - p.l[1] * np.sin(q14[..., 1])
+    if enforce_seat:
+        q1, q2 = project_seat_constraint(q14[..., 0], q14[..., 1], p)
+        q14 = np.stack([q1, q2, q14[..., 2] + (q2 - q14[..., 1]),
+                        q14[..., 3] + (q2 - q14[..., 1])], axis=-1)
     l5, l6 = p.l[4], p.l[5]
     zero8 = np.zeros((*shape, 8))
     zero8[..., :4] = q14
@@ -208,7 +238,6 @@ def reconstruct(theta_ankle: np.ndarray, theta_knee: np.ndarray,
         residual = np.full(shape, np.nan)
     else:
         residual = np.asarray(elbow_measured, dtype=float) - elbow_angle
-    hip = p.l[0] * np.sin(q[..., 0]) - p.l[1] * np.sin(q[..., 1])
     return Reconstruction(q=q, elbow_angle=elbow_angle, elbow_residual=residual,
                           hip_residual=hip, flags=flags)
 

@@ -18,7 +18,11 @@ import numpy as np
 
 from ergorow_ros.errors import ParameterError
 from ergorow_ros.model.params import SegmentParams
-from ergorow_ros.model.reconstruction import ReconstructionFlag, reconstruct
+from ergorow_ros.model.reconstruction import (
+    ReconstructionFlag,
+    project_seat_constraint,
+    reconstruct,
+)
 from ergorow_ros.topics import (
     ANATOMICAL_NAMES,
     GENERALIZED_NAMES,
@@ -56,12 +60,15 @@ class InputConfig:
     handle_height_m : z7 when ``handle_height`` is not in the message.
     elbow_flare_rad : swivel closure when no ``shoulder`` (q5) is measured (0 = 2D arms).
     reach_tolerance_m : slack for the reach and arccos arguments before a pose is flagged.
+    enforce_seat_constraint : project (q1, q2) on l1 sin q1 = l2 sin q2 (the seat keeps the
+        hip at z = 0); the measured residual is still reported.
     """
 
     name_map: Mapping[str, str] = field(default_factory=dict)
     handle_height_m: float = 0.17
     elbow_flare_rad: float = 0.0
     reach_tolerance_m: float = 0.02
+    enforce_seat_constraint: bool = True
 
     def __post_init__(self) -> None:
         known = set(GENERALIZED_NAMES) | set(ANATOMICAL_NAMES) | {
@@ -102,11 +109,16 @@ def resolve_layout(names: Sequence[str], name_map: Mapping[str, str]) -> Layout 
 
 @dataclass(frozen=True)
 class Converted:
-    """Joint-state samples turned into q: the accepted rows and the rejections."""
+    """Joint-state samples turned into q: the accepted rows and the rejections.
+
+    ``hip_residual`` is the measured seat-constraint residual l1 sin q1 - l2 sin q2 (m)
+    before any projection; ``elbow_residual`` the measured minus implied elbow angle (rad).
+    """
 
     stamp_ns: np.ndarray
     q: np.ndarray
     elbow_residual: np.ndarray
+    hip_residual: np.ndarray
     rejected: dict[str, int]
 
 
@@ -136,6 +148,10 @@ def to_generalized(stamp_ns: np.ndarray, position: np.ndarray, layout: Layout,
         finite = np.all(np.isfinite(q), axis=1)
         residual = np.full(len(q), np.nan)
         flags = np.where(finite, 0, int(ReconstructionFlag.NONFINITE))
+        hip = p.l[0] * np.sin(q[:, 0]) - p.l[1] * np.sin(q[:, 1])
+        if cfg.enforce_seat_constraint:
+            q = q.copy()
+            q[:, 0], q[:, 1] = project_seat_constraint(q[:, 0], q[:, 1], p)
     else:
         def col(name: str, default: float | None = None) -> np.ndarray | None:
             if name in cols:
@@ -146,8 +162,9 @@ def to_generalized(stamp_ns: np.ndarray, position: np.ndarray, layout: Layout,
             *(position[:, cols[n]] for n in ANATOMICAL_NAMES[:4]),
             position[:, cols[HANDLE_NAME]], col(HANDLE_HEIGHT_NAME, cfg.handle_height_m), p,
             q5=col(SHOULDER_NAME), flare=cfg.elbow_flare_rad,
-            elbow_measured=col('elbow'), tolerance=cfg.reach_tolerance_m)
-        q, residual, flags = rec.q, rec.elbow_residual, rec.flags
+            elbow_measured=col('elbow'), tolerance=cfg.reach_tolerance_m,
+            enforce_seat=cfg.enforce_seat_constraint)
+        q, residual, flags, hip = rec.q, rec.elbow_residual, rec.flags, rec.hip_residual
         if 'elbow' in cols:
             bad_elbow = ~np.isfinite(position[:, cols['elbow']])
             flags = np.where(bad_elbow, flags | int(ReconstructionFlag.NONFINITE), flags)
@@ -155,4 +172,4 @@ def to_generalized(stamp_ns: np.ndarray, position: np.ndarray, layout: Layout,
     for reason, n in _reasons(flags).items():
         rejected[reason] = rejected.get(reason, 0) + n
     keep = (flags == 0) & ~zero
-    return Converted(stamp_ns[keep], q[keep], residual[keep], rejected)
+    return Converted(stamp_ns[keep], q[keep], residual[keep], hip[keep], rejected)

@@ -98,7 +98,7 @@ class StrokeTracker:
         y7, vy7 = handle_motion(buffered, self.params)
         loads = [Channels(TORQUE_NAMES, buffered.torques)]
         if buffered.moments.shape[1]:
-            loads.append(Channels(tuple(f'{j}_x' for j in NE_JOINTS),
+            loads.append(Channels(tuple(f'ne_{j}_x' for j in NE_JOINTS),
                                   buffered.moments[:, :, 0]))
         channels = Channels(tuple(n for c in loads for n in c.names),
                             np.concatenate([c.values for c in loads], axis=1))
