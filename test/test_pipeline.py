@@ -216,3 +216,30 @@ def test_results_concatenate_preserves_rows(clean):
     np.testing.assert_array_equal(joined.torques, res.torques)
     y7 = hand_position(res.q, P)[:, 1]
     assert y7.max() == pytest.approx(0.20, abs=0.01)
+
+
+def test_stretcher_residual_against_newton_euler_ankle_load(clean):
+    """A stretcher measuring exactly the predicted load gives ~0 residual; an offset shows."""
+    from ergorow_ros.model import joint_loads
+
+    s = clean
+    tr = s.truth
+    loads = joint_loads(tr.q, tr.qd, tr.qdd, tr.seat_fz, tr.handle_fy, tr.handle_fz)
+    force, moment = loads.forces[:, 0], loads.moments[:, 0]
+    offset = np.array([0.0, 40.0, -25.0])
+    for extra, expected in ((np.zeros(3), np.zeros(3)), (offset, offset)):
+        pipe = Pipeline(PipelineConfig(filt=LocalPolyFilter(0.06, 3, None)))
+        pipe.push_joint_states(s.joint_stamp_ns, s.joint_names, s.joint_position)
+        handle, seat = forces(s)
+        pipe.push_handle(s.handle_stamp_ns, 'ergometer', handle)
+        pipe.push_seat(s.seat_stamp_ns, 'ergometer', seat)
+        pipe.push_stretcher(tr.stamp_ns, 'ergometer', force + extra, moment)
+        res = pipe.flush()
+        r = res.stretcher_residual
+        assert r.shape == (len(res), 6)
+        ok = np.isfinite(r).all(axis=1)
+        assert ok.mean() > 0.9
+        # the filter's bias on the fast arm swings bounds the residual of exact data
+        np.testing.assert_allclose(np.median(r[ok, :3], axis=0), expected, atol=3.0)
+        assert np.percentile(np.abs(r[ok, 3]), 90) < 15.0
+    assert 'stretcher' in pipe.diagnostics()

@@ -148,3 +148,32 @@ def test_stroke_summaries_recorded_in_output_bag(processed):
         assert float(values['rate_spm']) == pytest.approx(summary.rate_spm)
         assert float(values['work_j']) == pytest.approx(summary.work_j)
         assert 'peak.thoracolumbar_x_nm' in values
+
+
+def test_stretcher_topic_gives_residuals(tmp_path):
+    from ergorow_ros.bag import BagWriter
+    from ergorow_ros.model import joint_loads
+    from ergorow_ros.ros import convert
+
+    streams = synthesize(SynthConfig(strokes=2, seed=8))
+    src = write_synth_bag(streams, tmp_path / 'src')
+    tr = streams.truth
+    loads = joint_loads(tr.q, tr.qd, tr.qdd, tr.seat_fz, tr.handle_fy, tr.handle_fz)
+    bag = tmp_path / 'with_stretcher'
+    with BagWriter(bag) as writer:
+        reader = BagReader(src)
+        for name, info in reader.topics.items():
+            writer.add_topic(name, info.msgtype, info.qos)
+        writer.add_topic('/stretcher/wrench', 'geometry_msgs/msg/WrenchStamped')
+        for m in reader.messages():
+            writer.write(m.topic, m.data, m.log_time_ns)
+        for k, t in enumerate(tr.stamp_ns):
+            msg = convert.wrench(int(t), loads.forces[k, 0] + [0.0, 60.0, 0.0],
+                                 torque=loads.moments[k, 0])
+            writer.write('/stretcher/wrench', convert.encode(msg), int(t) + 2_000_000)
+    summary = process_bag(bag, tmp_path / 'out', progress=False, rerun=False)
+    r = summary.results.stretcher_residual
+    ok = np.isfinite(r).all(axis=1)
+    assert ok.mean() > 0.8
+    assert np.median(r[ok, 1]) == pytest.approx(60.0, abs=10.0)   # the measured surplus
+    assert summary.diagnostics['stretcher']['accepted'] == len(tr.stamp_ns)

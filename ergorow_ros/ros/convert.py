@@ -64,6 +64,12 @@ def wrench_fields(msg: WrenchStamped) -> tuple[int, str, np.ndarray]:
     return stamp_to_ns(msg.header.stamp), msg.header.frame_id, np.array([f.x, f.y, f.z])
 
 
+def wrench_torque(msg: WrenchStamped) -> np.ndarray:
+    """The torque xyz of a WrenchStamped."""
+    m = msg.wrench.torque
+    return np.array([m.x, m.y, m.z])
+
+
 def joint_state(t_ns: int, names: Sequence[str], position: Iterable[float] = (),
                 velocity: Iterable[float] = (), effort: Iterable[float] = (),
                 frame_id: str = FRAME_ID) -> JointState:
@@ -78,12 +84,14 @@ def joint_state(t_ns: int, names: Sequence[str], position: Iterable[float] = (),
     return msg
 
 
-def wrench(t_ns: int, force: Sequence[float], frame_id: str = FRAME_ID) -> WrenchStamped:
-    """Build a WrenchStamped with the given force (torque zero)."""
+def wrench(t_ns: int, force: Sequence[float], frame_id: str = FRAME_ID,
+           torque: Sequence[float] = (0.0, 0.0, 0.0)) -> WrenchStamped:
+    """Build a WrenchStamped with the given force and torque."""
     msg = WrenchStamped()
     msg.header.stamp = ns_to_stamp(t_ns)
     msg.header.frame_id = frame_id
     msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = (float(v) for v in force)
+    msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = (float(v) for v in torque)
     return msg
 
 

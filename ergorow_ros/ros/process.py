@@ -29,7 +29,14 @@ from ergorow_ros.ros.recording import INPUT_TOPICS, open_recording
 from ergorow_ros.stream.pipeline import Pipeline, PipelineConfig
 from ergorow_ros.stream.results import Results
 from ergorow_ros.stream.strokes import StrokeReport, StrokeTracker
-from ergorow_ros.topics import DIAGNOSTICS, HANDLE_WRENCH, JOINT_STATES, SEAT_WRENCH, STROKES
+from ergorow_ros.topics import (
+    DIAGNOSTICS,
+    HANDLE_WRENCH,
+    JOINT_STATES,
+    SEAT_WRENCH,
+    STRETCHER_WRENCH,
+    STROKES,
+)
 
 CHUNK_NS = 500_000_000
 """Inputs are pushed to the pipeline in chunks of this much log time."""
@@ -89,7 +96,7 @@ class _Feeder:
     def feed(self, chunk: list[BagMessage]) -> None:
         joints: list[tuple[int, tuple[str, ...], np.ndarray]] = []
         wrenches: dict[str, list[tuple[int, str, np.ndarray]]] = {
-            HANDLE_WRENCH: [], SEAT_WRENCH: []}
+            HANDLE_WRENCH: [], SEAT_WRENCH: [], STRETCHER_WRENCH: []}
         for msg in chunk:
             role = self.topics.get(msg.topic)
             if role is None or (role != JOINT_STATES and role not in wrenches):
@@ -102,6 +109,9 @@ class _Feeder:
             if role == JOINT_STATES:
                 joints.append(convert.joint_state_fields(decoded))
                 self.clock_offset_ns = msg.log_time_ns - joints[-1][0]
+            elif role == STRETCHER_WRENCH:
+                t, frame, force = convert.wrench_fields(decoded)
+                wrenches[role].append((t, frame, np.r_[force, convert.wrench_torque(decoded)]))
             else:
                 wrenches[role].append(convert.wrench_fields(decoded))
         for names, group in itertools.groupby(joints, key=lambda j: (j[1], len(j[2]))):
@@ -112,8 +122,12 @@ class _Feeder:
             else:
                 for t, n, pos in rows:
                     self.pipeline.push_joint_state(t, n, pos)
+        def stretcher(t: np.ndarray, frames: list[str], w: np.ndarray) -> None:
+            self.pipeline.push_stretcher(t, frames, w[:, :3], w[:, 3:])
+
         for role, push in ((HANDLE_WRENCH, self.pipeline.push_handle),
-                           (SEAT_WRENCH, self.pipeline.push_seat)):
+                           (SEAT_WRENCH, self.pipeline.push_seat),
+                           (STRETCHER_WRENCH, stretcher)):
             rows = wrenches[role]
             if rows:
                 push(np.array([r[0] for r in rows], dtype=np.int64), [r[1] for r in rows],
@@ -141,6 +155,8 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                 recording_id: str | None = None) -> ProcessSummary:
     """Process ``bag_path`` into ``out_dir``; see the module docstring.
 
+    ``config`` defaults to :meth:`PipelineConfig.offline` (zero lag).
+
     Raises
     ------
     BagError
@@ -152,7 +168,7 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     name = Path(bag_path).name.removesuffix('.mcap')
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    pipeline = Pipeline(config, params)
+    pipeline = Pipeline(config or PipelineConfig.offline(), params)
     tracker = StrokeTracker(pipeline.params)
     feeder = _Feeder(pipeline, namespace)
     input_qos = {role: reader.topics[topic].qos for topic, role in feeder.topics.items()

@@ -23,8 +23,9 @@ import numpy as np
 
 from ergorow_ros.errors import ParameterError
 from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
+from ergorow_ros.estimation.streaming import StreamEstimator
 from ergorow_ros.model.dynamics import Representation, check_representation, paper_torques
-from ergorow_ros.model.newton_euler import joint_loads
+from ergorow_ros.model.newton_euler import joint_loads, stretcher_residual
 from ergorow_ros.model.params import SegmentParams, paper_params
 from ergorow_ros.stream.inputs import (
     InputConfig,
@@ -86,6 +87,15 @@ class PipelineConfig:
             raise ParameterError('formulations', list(self.formulations),
                                  f"must include 'paper' and be among {sorted(known)}")
 
+    @classmethod
+    def offline(cls, **overrides: object) -> PipelineConfig:
+        """The zero-lag setting for recorded data: a centred 0.15 s cubic (docs/benchmarks.md).
+
+        Offline nothing waits for the lag, so the centred window (the estimator's most
+        accurate placement) is used; live, the default 60 ms lag applies.
+        """
+        return cls(**{'filt': LocalPolyFilter(0.15, 3, None), **overrides})
+
     def sync_config(self) -> SyncConfig:
         """The synchroniser settings derived from this configuration."""
         gaps = GapPolicy(gap_factor=self.gap_factor)
@@ -122,11 +132,14 @@ class Pipeline:
                  params: SegmentParams | None = None) -> None:
         self.config = config or PipelineConfig()
         self.params = params or paper_params()
-        self._sync = Synchroniser(8, self.config.sync_config())
+        sync = self.config.sync_config()
+        self._sync = Synchroniser(8, sync)
+        self._stretcher = StreamEstimator(sync.filt, 6, sync.seat_gaps, sync.max_buffer_s)
         self._layouts: dict[tuple[str, ...], Layout | None] = {}
         self.rejected: dict[str, dict[str, int]] = {
-            'joint_states': {}, 'handle': {}, 'seat': {}}
+            'joint_states': {}, 'handle': {}, 'seat': {}, 'stretcher': {}}
         self.elbow_residual_rms = float('nan')
+        self.hip_residual_rms = float('nan')
 
     @property
     def lag_s(self) -> float:
@@ -173,13 +186,15 @@ class Pipeline:
         finite = conv.elbow_residual[np.isfinite(conv.elbow_residual)]
         if finite.size:
             self.elbow_residual_rms = float(np.sqrt(np.mean(finite**2)))
+        if len(conv.hip_residual):
+            self.hip_residual_rms = float(np.sqrt(np.mean(conv.hip_residual**2)))
         if len(conv.stamp_ns):
             self._sync.push_joint(conv.stamp_ns, conv.q)
 
     def _screen_wrench(self, stream: str, stamp_ns: np.ndarray, frames: Sequence[str] | str,
                        force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         stamp_ns = np.atleast_1d(np.asarray(stamp_ns, dtype=np.int64))
-        force = np.asarray(force, dtype=float).reshape(len(stamp_ns), 3)
+        force = np.asarray(force, dtype=float).reshape(len(stamp_ns), -1)
         frames = np.broadcast_to(np.asarray(frames, dtype=object), stamp_ns.shape)
         good_frame = frames == self.config.frame_id
         self._reject(stream, WrenchRejection.FRAME.value, int((~good_frame).sum()))
@@ -203,6 +218,32 @@ class Pipeline:
         if len(t):
             self._sync.push_seat(t, f[:, 2])
 
+    def push_stretcher(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
+                       force: np.ndarray, torque: np.ndarray) -> None:
+        """Push the optional stretcher wrench, one sample or a chunk ``(n, 3)`` each.
+
+        ``force`` is the force of the stretcher ON the feet (N), ``torque`` its moment about
+        the ankle (N m), both in frame ``ergometer``.
+
+        When present, results carry the residual measured minus predicted (the Newton-Euler
+        ankle load, :func:`ergorow_ros.model.newton_euler.stretcher_residual`), the stretcher
+        filtered like every other force and evaluated at the kinematic stamps.
+        """
+        n = len(np.atleast_1d(stamp_ns))
+        wrench = np.concatenate([np.reshape(force, (n, 3)), np.reshape(torque, (n, 3))], 1)
+        t, w = self._screen_wrench('stretcher', stamp_ns, frame_id, wrench)
+        if len(t):
+            self._stretcher.push(t, w)
+
+    def _stretcher_residual(self, out: SyncOutput, loads: object) -> np.ndarray:
+        if self._stretcher.newest_ns is None or loads is None:
+            return np.zeros((len(out), 0))
+        measured = self._stretcher.estimate_at(out.stamp_ns)[0]
+        measured[out.stamp_ns > self._stretcher.ready_until_ns] = np.nan
+        res = stretcher_residual(loads, measured[:, :3], measured[:, 3:])
+        self._stretcher.trim(int(out.stamp_ns[-1]))
+        return np.concatenate([res.force, res.moment], axis=1)
+
     def _results(self, out: SyncOutput) -> Results:
         if not len(out):
             return Results.empty()
@@ -210,14 +251,15 @@ class Pipeline:
         q, qd, qdd = out.q, out.qd, out.qdd
         torques = paper_torques(q, qd, qdd, out.seat_fz, out.handle_fy, out.handle_fz, p,
                                 representation=self.config.representation)
+        loads = None
+        moments = np.zeros((len(out), 0, 3))
         if Formulation.NEWTON_EULER.value in self.config.formulations:
-            moments = joint_loads(q, qd, qdd, out.seat_fz, out.handle_fy, out.handle_fz,
-                                  p).moments
-        else:
-            moments = np.zeros((len(out), 0, 3))
+            loads = joint_loads(q, qd, qdd, out.seat_fz, out.handle_fy, out.handle_fz, p)
+            moments = loads.moments
         return Results(stamp_ns=out.stamp_ns, q=q, qd=qd, qdd=qdd, seat_fz=out.seat_fz,
                        handle_fy=out.handle_fy, handle_fz=out.handle_fz, torques=torques,
-                       moments=moments, flags=out.flags)
+                       moments=moments, flags=out.flags,
+                       stretcher_residual=self._stretcher_residual(out, loads))
 
     def pop(self) -> Results:
         """Results for every kinematic sample that became ready, in stamp order."""
@@ -237,4 +279,10 @@ class Pipeline:
             values['rejected'] = int(values['rejected']) + sum(self.rejected[stream].values())
             out[stream] = values
         out['joint_states']['elbow_residual_rms_rad'] = self.elbow_residual_rms
+        out['joint_states']['hip_residual_rms_m'] = self.hip_residual_rms
+        if self._stretcher.newest_ns is not None:
+            values = self._stretcher.diagnostics.as_dict()
+            for reason, count in self.rejected['stretcher'].items():
+                values[f'rejected.{reason}'] = count
+            out['stretcher'] = values
         return out

@@ -38,6 +38,7 @@ class Results:
     torques: np.ndarray
     moments: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
     flags: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
+    stretcher_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
@@ -48,7 +49,7 @@ class Results:
         z8 = np.zeros((0, 8))
         z = np.zeros(0)
         return cls(np.zeros(0, dtype=np.int64), z8, z8, z8, z, z, z, z8, np.zeros((0, 0, 3)),
-                   np.zeros(0, dtype=np.uint8))
+                   np.zeros(0, dtype=np.uint8), np.zeros((0, 0)))
 
     @classmethod
     def concatenate(cls, parts: list[Results]) -> Results:
