@@ -1,0 +1,47 @@
+# Parameters of ergorow_node (node name "ergorow"), every one at its default.
+#   ergorow_node --ros-args --params-file config/ergorow_node.yaml [-p name:=value ...]
+# Descriptions, ranges and choices: docs/node.md or `ergorow node --help`. Floats need a
+# decimal point (rclpy refuses 1 for a double parameter). Under another node name
+# (-r __node:=...) replace the top key, or use "/**:" to match any node.
+ergorow:
+  ros__parameters:
+    subject:
+      preset: paper            # paper | de_leva
+      mass_kg: 70.0
+      height_m: 1.7
+      sex: male                # male | female (de_leva)
+      segments_file: ''        # a YAML segment table (config/paper_segments.yaml) replaces the preset
+    model:
+      representation: 3d       # 3d | 2d
+      formulations: [paper, newton_euler]
+    estimator:
+      window_s: 0.12
+      order: 3
+      lag_s: 0.06              # <= window_s / 2
+      gap_factor: 3.0
+    sync:
+      stall_timeout_s: 0.5
+      max_buffer_s: 10.0
+    input:
+      handle_height_m: 0.17    # used when the joint states carry no handle_height
+      elbow_flare_deg: 0.0
+      reach_tolerance_m: 0.02
+      name_map: []             # e.g. ['enc_hip:lumbosacral', 'chain:handle']
+      frame_id: ergometer
+    qos:
+      reliable_inputs: false   # true for lossless replay (ergorow replay publishes the recorded QoS)
+      depth: 100
+      output_depth: 10
+    output:
+      period_s: 0.02           # 0 = one pipeline step per joint-state message
+    record:
+      path: ''                 # '' = off; an existing directory gets ergorow_<date_time>/ per run
+      max_bag_size: 0          # bytes; 0 = no split
+      max_bag_duration_s: 0.0  # s; 0 = no split
+    rerun:
+      mode: 'off'              # off | file | spawn | connect | serve
+      path: ''
+      url: rerun+http://127.0.0.1:9876/proxy
+      port: 9877
+    diagnostics:
+      period_s: 1.0

@@ -1,0 +1,298 @@
+"""``ergorow_node``: the live node around :class:`~ergorow_ros.stream.pipeline.Pipeline`.
+
+Subscribes ``joint_states``, ``handle/wrench`` and ``seat/wrench`` (relative names, raw CDR,
+decoded once), publishes ``joint_torques``, ``joint_moments`` and ``kinematics/filtered``
+(reliable, depth ``qos.output_depth`` = 10, the bytes of
+:func:`~ergorow_ros.ros.outputs.encode_results`) and
+``/diagnostics`` once per ``diagnostics.period_s``; optionally records inputs and outputs
+into one rosbag2 bag and logs to Rerun. Parameters: :mod:`ergorow_ros.ros.parameters`.
+See docs/node.md.
+
+The callbacks only decode, record and queue. A timer (``output.period_s``, 20 ms by
+default) drains the queue into the pipeline in chunks, pops and publishes: the pipeline's
+cost is mostly per call, so this is about four times cheaper per sample than stepping
+after every joint state at 200 Hz, for at most one period of extra latency on top of
+``estimator.lag_s`` (figures in docs/benchmarks.md). ``output.period_s = 0`` steps after
+every joint-state message instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Sequence
+from datetime import datetime
+from pathlib import Path
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+import rclpy
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+from sensor_msgs.msg import JointState
+
+from ergorow_ros.bag import RELIABLE, SENSOR_DATA, BagWriter
+from ergorow_ros.errors import ErgorowError
+from ergorow_ros.ros import convert
+from ergorow_ros.ros.feed import STREAMS, InputCounters, InputQueue
+from ergorow_ros.ros.health import Health, OutputCounters
+from ergorow_ros.ros.outputs import OUTPUT_TOPICS, encode_results
+from ergorow_ros.ros.parameters import SPECS, NodeSettings, settings_from_values, validate
+from ergorow_ros.ros.recording import INPUT_TOPICS, open_recording
+from ergorow_ros.stream.pipeline import Pipeline
+from ergorow_ros.stream.results import Results
+from ergorow_ros.topics import (
+    DIAGNOSTICS,
+    HANDLE_WRENCH,
+    JOINT_STATE_TYPE,
+    JOINT_STATES,
+    SEAT_WRENCH,
+    WRENCH_STAMPED_TYPE,
+)
+from ergorow_ros.viz import RerunLogger
+
+NODE_NAME = 'ergorow'
+
+
+def run_path(path: str, suffix: str = '') -> Path:
+    """``path`` itself, or a new ``ergorow_<YYYYmmdd_HHMMSS><suffix>`` in it if a directory."""
+    base = Path(path or '.')
+    if not base.is_dir():
+        return base
+    stem = f"ergorow_{datetime.now():%Y%m%d_%H%M%S}"
+    candidate, k = base / f'{stem}{suffix}', 1
+    while candidate.exists():
+        candidate, k = base / f'{stem}_{k}{suffix}', k + 1
+    return candidate
+
+
+class ErgorowNode(Node):
+    """Joint torques of a rower, live, from joint states and handle and seat wrenches.
+
+    Parameters
+    ----------
+    context, namespace, parameter_overrides, cli_args
+        Passed to :class:`rclpy.node.Node` (node name ``ergorow``).
+
+    Raises
+    ------
+    ParameterException
+        A parameter value is refused (rclpy's InvalidParameterValueException and kin).
+    ErgorowError
+        A combination of parameters is invalid, or a sink cannot be opened.
+    """
+
+    def __init__(self, *, context: Context | None = None, namespace: str | None = None,
+                 parameter_overrides: list[Parameter] | None = None,
+                 cli_args: list[str] | None = None) -> None:
+        super().__init__(NODE_NAME, context=context, namespace=namespace,
+                         parameter_overrides=parameter_overrides, cli_args=cli_args)
+        self.add_on_set_parameters_callback(validate)
+        values = {spec.name: self.declare_parameter(spec.name, spec.declared_default,
+                                                    spec.descriptor()).value
+                  for spec in SPECS}
+        self.settings: NodeSettings = settings_from_values(values)
+        s = self.settings
+        self.pipeline = Pipeline(s.pipeline, s.params)
+        self.inputs = {stream: InputCounters() for stream in STREAMS}
+        self.outputs = OutputCounters()
+        self._queue = InputQueue()
+        self._health = Health(self.get_fully_qualified_name(), self.pipeline.lag_s)
+        self._last_diagnostics_s = time.monotonic()
+        self.writer = self._open_recording()
+        self.rerun = self._open_rerun()
+        out_qos = QoSProfile(depth=s.output_depth, reliability=ReliabilityPolicy.RELIABLE)
+        self._output_publishers = {topic: self.create_publisher(JointState, topic, out_qos)
+                                   for topic in OUTPUT_TOPICS}
+        self._recorded = {topic: self.resolve_topic_name(topic)
+                          for topic in (*INPUT_TOPICS, *OUTPUT_TOPICS)}
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, out_qos)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=s.depth,
+                         reliability=ReliabilityPolicy.RELIABLE if s.reliable_inputs
+                         else ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.VOLATILE)
+        self.create_subscription(JointState, JOINT_STATES, self.on_joint_state, qos, raw=True)
+        self.create_subscription(WrenchStamped, HANDLE_WRENCH, self.on_handle_wrench, qos,
+                                 raw=True)
+        self.create_subscription(WrenchStamped, SEAT_WRENCH, self.on_seat_wrench, qos,
+                                 raw=True)
+        self._step_timer = (self.create_timer(s.output_period_s, self.on_step_timer)
+                            if s.output_period_s > 0 else None)
+        self._diagnostics_timer = self.create_timer(s.diagnostics_period_s,
+                                                    self.on_diagnostics_timer)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
+        self.get_logger().info(
+            f'lag {self.pipeline.lag_s:.3f} s, step every {s.output_period_s:g} s, inputs '
+            f"{'reliable' if s.reliable_inputs else 'best effort'}, recording "
+            f"{self.writer.path if self.writer else 'off'}, rerun {s.rerun_mode}")
+
+    def _open_recording(self) -> BagWriter | None:
+        s = self.settings
+        if not s.record_path:
+            return None
+        qos = RELIABLE if s.reliable_inputs else SENSOR_DATA
+        return open_recording(run_path(s.record_path), resolve=self.resolve_topic_name,
+                              input_qos=dict.fromkeys(INPUT_TOPICS, (qos,)),
+                              max_bag_size=s.max_bag_size,
+                              max_bag_duration_s=s.max_bag_duration_s)
+
+    def _open_rerun(self) -> RerunLogger | None:
+        s = self.settings
+        if s.rerun_mode == 'off':
+            return None
+        sinks = {'file': {'rrd_path': run_path(s.rerun_path, '.rrd')}, 'spawn': {'spawn': True},
+                 'connect': {'connect_url': s.rerun_url}, 'serve': {'serve_port': s.rerun_port}}
+        logger = RerunLogger(**sinks[s.rerun_mode])
+        logger.log_static(self.pipeline.params)
+        return logger
+
+    def on_joint_state(self, data: bytes, info: dict) -> None:
+        """Queue one joint-state message (and step the pipeline if ``output.period_s`` = 0)."""
+        self._receive('joint_states', JOINT_STATES, JOINT_STATE_TYPE, data, info,
+                      lambda m: self._queue.joint.append(convert.joint_state_fields(m)))
+        if self._step_timer is None:
+            self._step()
+
+    def on_handle_wrench(self, data: bytes, info: dict) -> None:
+        """Queue one handle wrench message."""
+        self._receive('handle', HANDLE_WRENCH, WRENCH_STAMPED_TYPE, data, info,
+                      lambda m: self._queue.handle.append(convert.wrench_fields(m)))
+
+    def on_seat_wrench(self, data: bytes, info: dict) -> None:
+        """Queue one seat wrench message."""
+        self._receive('seat', SEAT_WRENCH, WRENCH_STAMPED_TYPE, data, info,
+                      lambda m: self._queue.seat.append(convert.wrench_fields(m)))
+
+    def _receive(self, stream: str, topic: str, msgtype: str, data: bytes, info: dict,
+                 enqueue: Callable[[object], None]) -> None:
+        """Count, decode, record and queue one message; an exception only counts."""
+        counters = self.inputs[stream]
+        counters.count(info.get('publication_sequence_number'))
+        try:
+            msg = convert.decode(data, msgtype)
+            if self.writer is not None:
+                self.writer.write(self._recorded[topic], data, self._now_ns(),
+                                  info.get('source_timestamp') or None)
+            enqueue(msg)
+        except Exception as err:
+            counters.error(err)
+
+    def on_step_timer(self) -> None:
+        """Step the pipeline: push the queued inputs, pop, publish."""
+        self._step()
+
+    def _step(self) -> None:
+        if len(self._queue):
+            self._queue.feed(self.pipeline, self.inputs)
+        try:
+            results = self.pipeline.pop()
+        except Exception as err:
+            self.inputs['joint_states'].error(err)
+            return
+        if len(results):
+            self._while_up(self._publish, results)
+
+    def _while_up(self, action: Callable[..., None], *args: object) -> None:
+        """Run ``action``; if it fails because a signal shut the context down, stop quietly."""
+        try:
+            action(*args)
+        except Exception:
+            if self.context.ok():
+                raise
+
+    def _publish(self, results: Results) -> None:
+        now_ns = self._now_ns()
+        for topic, _, data in encode_results(results):
+            self._output_publishers[topic].publish(data)
+            if self.writer is not None:
+                self.writer.write(self._recorded[topic], data, now_ns)
+            self.outputs.messages += 1
+        self.outputs.rows += len(results)
+        self.outputs.delay_s = (time.time_ns() - int(results.stamp_ns[-1])) * 1e-9
+        if self.rerun is not None:
+            self.rerun.log_live(results)
+
+    def on_diagnostics_timer(self) -> None:
+        """Publish (and record) the per-period diagnostics."""
+        self._while_up(self._publish_diagnostics)
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        extra = {'recording': str(self.writer.path) if self.writer else 'off',
+                 'rerun': self.settings.rerun_mode}
+        statuses = self._health.statuses(now - self._last_diagnostics_s,
+                                         self.pipeline.diagnostics(), self.inputs,
+                                         self.outputs, extra)
+        self._last_diagnostics_s = now
+        now_ns = self._now_ns()
+        data = convert.encode(convert.diagnostic_array(now_ns, statuses))
+        self._diagnostics.publish(data)
+        if self.writer is not None:
+            self.writer.write(DIAGNOSTICS, data, now_ns)
+
+    def on_parameters_set(self, parameters: list[Parameter]) -> None:
+        """Apply the one live parameter, ``diagnostics.period_s``."""
+        for param in parameters:
+            if param.name == 'diagnostics.period_s':
+                self._diagnostics_timer.timer_period_ns = round(param.value * 1e9)
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def destroy_node(self) -> None:
+        """Close the bag (summary, metadata.yaml) and the Rerun sink, then the node."""
+        if self.writer is not None:
+            self.writer.close()
+        if self.rerun is not None:
+            self.rerun.close()
+        super().destroy_node()
+
+
+def _parser() -> argparse.ArgumentParser:
+    lines = [f'  {s.name} = {s.default!r}: {s.descriptor().description}' for s in SPECS]
+    return argparse.ArgumentParser(
+        prog='ergorow node', formatter_class=argparse.RawDescriptionHelpFormatter,
+        description='Live joint torques of a rower (ROS 2 node "ergorow"). ROS arguments '
+                    'follow --ros-args: -p name:=value, --params-file config/ergorow_node.yaml, '
+                    '-r __ns:=/erg1. See docs/node.md.',
+        epilog='parameters:\n' + '\n'.join(lines))
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Entry point of ``ergorow_node`` (``args``: full argv, program name first)."""
+    args = list(sys.argv if args is None else args)
+    _parser().parse_args(remove_ros_args(args=args)[1:])
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ErgorowNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError:  # a signal's shutdown racing the executor's wait set (ros2cli#854)
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def run_node(argv: Sequence[str] | None = None) -> int:
+    """``ergorow node [--ros-args ...]``: run the node until shut down; the exit status.
+
+    ``argv`` excludes the program name (default ``sys.argv[1:]``). A refused parameter or a
+    sink that cannot open ends with status 2 and one line on stderr.
+    """
+    try:
+        main(['ergorow node', *(sys.argv[1:] if argv is None else argv)])
+    except (ErgorowError, ParameterException) as err:
+        print(f'ergorow node: {err}', file=sys.stderr)
+        return 2
+    return 0

@@ -1,0 +1,238 @@
+"""Parameters of ``ergorow_node``: one table of specs, a pure validator, the settings they give.
+
+Every parameter has a typed default, a description and, for numbers, a range; all but
+``diagnostics.period_s`` are read-only (they shape the pipeline, the subscriptions or the
+sinks, built once at start-up). :func:`validate` is registered before the parameters are
+declared, so defaults, ``-p`` overrides and ``--params-file`` values are all checked, and
+its reason names the parameter and the value. Constraints between parameters (such as
+``estimator.lag_s <= estimator.window_s / 2``) are checked by :func:`settings_from_values`,
+which raises :class:`~ergorow_ros.errors.ParameterError`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+import math
+from pathlib import Path
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.parameter import Parameter
+
+from ergorow_ros.estimation.config import LocalPolyFilter
+from ergorow_ros.model.params import SegmentParams, load_params
+from ergorow_ros.model.scaling import subject_params
+from ergorow_ros.stream.inputs import InputConfig
+from ergorow_ros.stream.pipeline import Formulation, PipelineConfig
+from ergorow_ros.topics import (
+    ANATOMICAL_NAMES,
+    FRAME_ID,
+    GENERALIZED_NAMES,
+    HANDLE_HEIGHT_NAME,
+    HANDLE_NAME,
+    SHOULDER_NAME,
+)
+
+RERUN_MODES = ('off', 'file', 'spawn', 'connect', 'serve')
+CANONICAL_NAMES = (*GENERALIZED_NAMES, *ANATOMICAL_NAMES, HANDLE_NAME, HANDLE_HEIGHT_NAME,
+                   SHOULDER_NAME)
+MIN_BAG_SIZE = 1024
+"""Smallest split size in bytes (rosbag2_storage_mcap's minimum)."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One parameter: name, typed default, description, range or choices, mutability."""
+
+    name: str
+    default: bool | int | float | str | tuple[str, ...]
+    description: str
+    bounds: tuple[float, float] | None = None
+    choices: tuple[str, ...] | None = None
+    read_only: bool = True
+
+    def descriptor(self) -> ParameterDescriptor:
+        """The ParameterDescriptor declared with the parameter."""
+        text = self.description
+        if self.choices:
+            text += f" (one of {', '.join(self.choices)})"
+        desc = ParameterDescriptor(description=text, read_only=self.read_only)
+        if self.bounds and isinstance(self.default, float):
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(self.bounds[0]), to_value=float(self.bounds[1]), step=0.0)]
+        elif self.bounds:
+            desc.integer_range = [IntegerRange(
+                from_value=int(self.bounds[0]), to_value=int(self.bounds[1]), step=1)]
+        return desc
+
+    @property
+    def declared_default(self) -> object:
+        """The value passed to ``declare_parameter`` (a type for an empty string array)."""
+        if isinstance(self.default, tuple):
+            return list(self.default) if self.default else Parameter.Type.STRING_ARRAY
+        return self.default
+
+
+SPECS: tuple[Spec, ...] = (
+    Spec('subject.preset', 'paper', "segment table: 'paper' (Tables 1-2, scaled by mass / "
+         "70 kg and height / 1.70 m) or 'de_leva' (de Leva 1996)", choices=('paper', 'de_leva')),
+    Spec('subject.mass_kg', 70.0, 'body mass in kg', (20.0, 250.0)),
+    Spec('subject.height_m', 1.70, 'stature in m', (1.0, 2.5)),
+    Spec('subject.sex', 'male', "de Leva table; 'paper' needs 'male'", choices=('male', 'female')),
+    Spec('subject.segments_file', '', "YAML segment table (layout of "
+         "config/paper_segments.yaml); when set it replaces the preset; '' = none"),
+    Spec('model.representation', '3d', "'3d' or the sagittal '2d' model (q6 = q8 = 0)",
+         choices=('3d', '2d')),
+    Spec('model.formulations', tuple(f.value for f in Formulation),
+         "torques to compute; 'paper' always, 'newton_euler' adds joint_moments",
+         choices=tuple(f.value for f in Formulation)),
+    Spec('estimator.window_s', 0.12, 'local-polynomial window in s', (0.01, 2.0)),
+    Spec('estimator.order', 3, 'local-polynomial order', (2, 6)),
+    Spec('estimator.lag_s', 0.06, 'fixed output lag in s, in [0, window_s / 2]', (0.0, 1.0)),
+    Spec('estimator.gap_factor', 3.0, 'an interval longer than this many nominal periods is '
+         'a gap that restarts the estimator', (1.01, 100.0)),
+    Spec('sync.stall_timeout_s', 0.5, 'a force stream trailing the joint states by more than '
+         'this (stamp time, s) is stalled: rows go out without its force', (0.01, 10.0)),
+    Spec('sync.max_buffer_s', 10.0, 'bound of every input buffer in s of stamp time; must '
+         'exceed window_s + stall_timeout_s', (0.5, 600.0)),
+    Spec('input.handle_height_m', 0.17, "handle height z7 in m when the joint states have no "
+         "'handle_height'", (-0.5, 1.5)),
+    Spec('input.elbow_flare_deg', 0.0, "elbow swivel closure in deg when no 'shoulder' (q5) "
+         "is measured; 0 = arms in the sagittal plane", (-90.0, 90.0)),
+    Spec('input.reach_tolerance_m', 0.02, 'slack before an arm pose is flagged unreachable, m',
+         (0.0, 0.5)),
+    Spec('input.name_map', (), "sensor names to canonical ones, 'sensor:canonical' pairs "
+         f"(canonical: {', '.join(CANONICAL_NAMES)})"),
+    Spec('input.frame_id', FRAME_ID, 'frame the wrench messages must be expressed in'),
+    Spec('qos.reliable_inputs', False, 'subscribe the inputs reliable (for lossless replay) '
+         'instead of best effort (sensor data)'),
+    Spec('qos.depth', 100, 'keep-last depth of the input subscriptions', (1, 100_000)),
+    Spec('qos.output_depth', 10, 'keep-last depth of the reliable output publishers (a '
+         'subscriber more than this many messages behind loses the oldest)', (1, 100_000)),
+    Spec('output.period_s', 0.02, 'period of the pipeline step (drain inputs, pop, publish) '
+         'in s; 0 = one step after every joint-state message', (0.0, 1.0)),
+    Spec('record.path', '', "'' = no recording; an existing directory gets a new bag "
+         "ergorow_<YYYYmmdd_HHMMSS> per run; any other path is the bag directory itself"),
+    Spec('record.max_bag_size', 0, 'split the bag at this many bytes; 0 = never, else >= '
+         f'{MIN_BAG_SIZE}', (0, 2**62)),
+    Spec('record.max_bag_duration_s', 0.0, 'split the bag after this many s; 0 = never',
+         (0.0, 1e6)),
+    Spec('rerun.mode', 'off', "Rerun sink: an .rrd file, a spawned viewer on 127.0.0.1:9876, "
+         "a running viewer at rerun.url, or a gRPC server on 127.0.0.1:rerun.port",
+         choices=RERUN_MODES),
+    Spec('rerun.path', '', "mode 'file': the .rrd path; an existing directory (or '' = the "
+         "current one) gets ergorow_<YYYYmmdd_HHMMSS>.rrd"),
+    Spec('rerun.url', 'rerun+http://127.0.0.1:9876/proxy', "mode 'connect': viewer URL"),
+    Spec('rerun.port', 9877, "mode 'serve': gRPC port on 127.0.0.1", (1, 65535)),
+    Spec('diagnostics.period_s', 1.0, 'period of /diagnostics and of its rate measurements, s',
+         (0.1, 60.0), read_only=False),
+)
+"""Every parameter of the node, in declaration order."""
+
+SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
+
+
+def _problem(spec: Spec, value: object) -> str | None:
+    """Why ``value`` is not acceptable for ``spec`` (beyond type and range), or None."""
+    items = list(value) if isinstance(spec.default, tuple) else [value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return 'must be finite'
+    if spec.choices is not None and any(v not in spec.choices for v in items):
+        return f'must be among {list(spec.choices)}'
+    if spec.name == 'model.formulations':
+        if Formulation.PAPER.value not in items or len(set(items)) != len(items):
+            return "must include 'paper', each formulation once"
+    elif spec.name == 'input.name_map':
+        for item in items:
+            sensor, sep, canonical = item.partition(':')
+            if not sep or not sensor or canonical not in CANONICAL_NAMES:
+                return (f"entry {item!r} must be 'sensor:canonical' with canonical among "
+                        f'{list(CANONICAL_NAMES)}')
+    elif spec.name == 'record.max_bag_size' and 0 < value < MIN_BAG_SIZE:
+        return f'must be 0 (no split) or at least {MIN_BAG_SIZE} bytes'
+    elif spec.name == 'subject.segments_file' and value and not Path(value).is_file():
+        return 'must be empty or an existing YAML file'
+    return None
+
+
+def validate(parameters: Iterable[Parameter]) -> SetParametersResult:
+    """On-set-parameters callback: refuse values the node cannot use, naming them.
+
+    Types and ranges are enforced by rclpy from the descriptors; this checks choices, list
+    entries, file existence and split sizes. Unknown names pass (``use_sim_time`` etc.).
+    """
+    for param in parameters:
+        spec = SPEC_BY_NAME.get(param.name)
+        if spec is None or param.value is None:
+            continue
+        problem = _problem(spec, param.value)
+        if problem:
+            value = list(param.value) if isinstance(spec.default, tuple) else param.value
+            return SetParametersResult(successful=False,
+                                       reason=f'{param.name} = {value!r}: {problem}')
+    return SetParametersResult(successful=True)
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """What the node is built from, derived once from the parameter values."""
+
+    pipeline: PipelineConfig
+    params: SegmentParams
+    reliable_inputs: bool
+    depth: int
+    output_depth: int
+    output_period_s: float
+    record_path: str
+    max_bag_size: int | None
+    max_bag_duration_s: float | None
+    rerun_mode: str
+    rerun_path: str
+    rerun_url: str
+    rerun_port: int
+    diagnostics_period_s: float
+
+
+def segment_params(values: Mapping[str, object]) -> SegmentParams:
+    """The segment table: ``subject.segments_file`` if set, else the subject preset."""
+    if values['subject.segments_file']:
+        return load_params(values['subject.segments_file'])
+    return subject_params(values['subject.preset'], values['subject.mass_kg'],
+                          values['subject.height_m'], values['subject.sex'])
+
+
+def settings_from_values(values: Mapping[str, object]) -> NodeSettings:
+    """Build the settings from ``{name: value}`` of every spec (None for an unset array).
+
+    Raises
+    ------
+    ParameterError
+        A combination is invalid (lag beyond half the window, buffer too short, subject
+        out of the table's range); the message names the field and the value.
+    """
+    v = {spec.name: spec.default if values.get(spec.name) is None else values[spec.name]
+         for spec in SPECS}
+    name_map = dict(item.split(':', 1) for item in v['input.name_map'])
+    inputs = InputConfig(name_map=name_map, handle_height_m=v['input.handle_height_m'],
+                         elbow_flare_rad=math.radians(v['input.elbow_flare_deg']),
+                         reach_tolerance_m=v['input.reach_tolerance_m'])
+    pipeline = PipelineConfig(
+        filt=LocalPolyFilter(v['estimator.window_s'], v['estimator.order'], v['estimator.lag_s']),
+        gap_factor=v['estimator.gap_factor'], stall_timeout_s=v['sync.stall_timeout_s'],
+        max_buffer_s=v['sync.max_buffer_s'], inputs=inputs,
+        representation=v['model.representation'],
+        formulations=tuple(v['model.formulations']), frame_id=v['input.frame_id'])
+    pipeline.sync_config()  # checks the buffer bound against window and stall timeout
+    return NodeSettings(
+        pipeline=pipeline, params=segment_params(v), reliable_inputs=v['qos.reliable_inputs'],
+        depth=v['qos.depth'], output_depth=v['qos.output_depth'],
+        output_period_s=v['output.period_s'],
+        record_path=v['record.path'], max_bag_size=v['record.max_bag_size'] or None,
+        max_bag_duration_s=v['record.max_bag_duration_s'] or None,
+        rerun_mode=v['rerun.mode'], rerun_path=v['rerun.path'], rerun_url=v['rerun.url'],
+        rerun_port=v['rerun.port'], diagnostics_period_s=v['diagnostics.period_s'])

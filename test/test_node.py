@@ -1,0 +1,458 @@
+"""ergorow_node with real rclpy: in-process against the bare Pipeline, and across processes.
+
+In-process tests run the node and a probe node on one executor of their own context with
+discovery OFF. Across processes, a replay subprocess feeds a node subprocess while this
+process listens (discovery LOCALHOST, one ROS_DOMAIN_ID per test run). Every wait is on a
+condition (matched counts, received counts) with a monotonic deadline, never a fixed sleep.
+"""
+
+from collections import defaultdict
+from pathlib import Path
+import signal
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+import pytest
+import rclpy
+from rclpy.exceptions import InvalidParameterValueException, ParameterUninitializedException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+import yaml
+
+from ergorow_ros.bag import BagReader, recover_bag
+from ergorow_ros.errors import ParameterError
+from ergorow_ros.model.dynamics import TORQUE_NAMES
+from ergorow_ros.ros import convert
+from ergorow_ros.ros.node import ErgorowNode, run_node
+from ergorow_ros.ros.outputs import MOMENT_NAMES
+from ergorow_ros.ros.parameters import SPECS, settings_from_values, validate
+from ergorow_ros.topics import GENERALIZED_NAMES
+
+sys.path.insert(0, str(Path(__file__).parent))
+from ros_helpers import (
+    BIN,
+    TOPIC,
+    Event,
+    events_from_bag,
+    localhost_domain,
+    offline,
+    scenario_events,
+    spin_until,
+    start,
+    stop,
+    write_input_bag,
+)
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[1]
+PARAMS_FILE = ROOT / 'config' / 'ergorow_node.yaml'
+RELIABLE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+OUTPUTS = ('joint_torques', 'joint_moments', 'kinematics/filtered')
+ERROR_TEXT = 'RMWError: failed to deserialize'
+BASE = {'qos.reliable_inputs': True, 'qos.depth': 1000, 'qos.output_depth': 1000,
+        'input.handle_height_m': 0.17}
+
+
+def stamp_ns(msg):
+    return convert.stamp_to_ns(msg.header.stamp)
+
+
+@pytest.fixture
+def context(monkeypatch):
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+class Harness:
+    """The node under test and a probe that publishes inputs and collects outputs."""
+
+    def __init__(self, ctx, overrides, namespace=None):
+        self.node = ErgorowNode(context=ctx, namespace=namespace, parameter_overrides=[
+            Parameter(k, value=v) for k, v in {**BASE, **overrides}.items()])
+        self.probe = rclpy.create_node('probe', context=ctx, namespace=namespace)
+        types = {'joint_states': JointState, 'handle': WrenchStamped, 'seat': WrenchStamped}
+        self.pubs = {s: self.probe.create_publisher(types[s], TOPIC[s], RELIABLE_QOS)
+                     for s in types}
+        self.got = defaultdict(list)
+        self.subs = [self.probe.create_subscription(JointState, t, self.got[t].append,
+                                                    RELIABLE_QOS) for t in OUTPUTS]
+        self.subs.append(self.probe.create_subscription(
+            DiagnosticArray, '/diagnostics', self.got['diagnostics'].append, RELIABLE_QOS))
+        self.sent = dict.fromkeys(types, 0)
+        self.ex = SingleThreadedExecutor(context=ctx)
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.probe)
+        self.spin_until(lambda: all(p.get_subscription_count() == 1
+                                    for p in self.pubs.values())
+                        and all(s.get_publisher_count() == 1 for s in self.subs), 'matching')
+
+    def spin_until(self, done, what, timeout_s=20.0):
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            assert time.monotonic() < deadline, f'timed out waiting for {what}'
+            self.ex.spin_once(timeout_sec=0.01)
+
+    def send(self, stream, msg_or_bytes):
+        """Publish one input and spin until the node took it (arrival order = send order)."""
+        self.pubs[stream].publish(msg_or_bytes)
+        self.sent[stream] += 1
+        self.spin_until(lambda: self.node.inputs[stream].received == self.sent[stream],
+                        f'{stream} message {self.sent[stream]}')
+
+    def close(self):
+        if self.ex is None:
+            return
+        self.ex.shutdown()
+        self.node.destroy_node()
+        self.probe.destroy_node()
+        self.ex = None
+
+
+@pytest.fixture
+def harness(context):
+    made = []
+
+    def make(overrides=None, namespace=None):
+        made.append(Harness(context, overrides or {}, namespace))
+        return made[-1]
+
+    yield make
+    for h in made:
+        h.close()
+
+
+def finite_rows(res):
+    return np.isfinite(res.torques).all(axis=1)
+
+
+@pytest.mark.parametrize('period_s', [0.02, 0.0])
+def test_torques_equal_the_pipeline_on_the_same_samples(harness, period_s):
+    h = harness({'output.period_s': period_s})
+    events = scenario_events(strokes=1)
+    for e in events:
+        h.send(e.stream, e.message())
+    if period_s == 0:  # steps only on joint states: forces after the last one wait
+        events = events[:max(k for k, e in enumerate(events) if e.stream == 'joint_states') + 1]
+    ref = offline(events, h.node.settings.pipeline, h.node.settings.params)
+    ok = finite_rows(ref)
+    assert ok.sum() > 150  # most of the 2.3 s stroke at 100 Hz
+    h.spin_until(lambda: [len(h.got[t]) for t in OUTPUTS] == [ok.sum(), ok.sum(), len(ref)],
+                 'every output')
+    torques = h.got['joint_torques']
+    assert all(tuple(m.name) == TORQUE_NAMES for m in torques)
+    stamps = np.array([stamp_ns(m) for m in torques])
+    kin_stamps = [e.stamp_ns for e in events if e.stream == 'joint_states']
+    assert np.isin(stamps, kin_stamps).all()
+    np.testing.assert_array_equal(stamps, ref.stamp_ns[ok])
+    np.testing.assert_allclose([m.effort for m in torques], ref.torques[ok], rtol=1e-12,
+                               atol=1e-9)
+    moments = h.got['joint_moments']
+    assert tuple(moments[0].name) == MOMENT_NAMES
+    np.testing.assert_allclose([m.effort for m in moments],
+                               ref.moments[ok].reshape(-1, len(MOMENT_NAMES)), atol=1e-9)
+    kin = h.got['kinematics/filtered']
+    assert tuple(kin[0].name) == GENERALIZED_NAMES and len(kin) == len(ref)
+    np.testing.assert_allclose([m.position for m in kin], ref.q, atol=1e-12)
+    np.testing.assert_allclose([m.effort for m in kin], ref.qdd, rtol=1e-12, atol=1e-9)
+
+
+def test_torques_follow_the_handle_height_parameter(harness):
+    """Without a measured height, raising input.handle_height_m by dh raises the handle
+    force's moment about the ankle by dh |F7y| (Q_ext row 7, carried into T4 by A^-1)."""
+    events = scenario_events(duration_s=1.0)
+    peaks = {}
+    for height in (0.17, 0.30):
+        h = harness({'input.handle_height_m': height})
+        settings = h.node.settings
+        n_rows = finite_rows(offline(events, settings.pipeline, settings.params)).sum()
+        for e in events:
+            h.send(e.stream, e.message())
+        h.spin_until(lambda h=h, n=n_rows: len(h.got['joint_torques']) == n, 'torques')
+        peaks[height] = max(abs(m.effort[3]) for m in h.got['joint_torques'])
+        h.close()
+    fy = max(abs(e.values[1]) for e in events if e.stream == 'handle')
+    assert peaks[0.30] - peaks[0.17] == pytest.approx(0.13 * fy, rel=0.15)
+
+
+def diag_values(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+def test_bad_messages_are_counted_and_valid_data_still_flows(harness):
+    h = harness({'diagnostics.period_s': 0.1})
+    events = scenario_events(duration_s=1.2)
+    joints = [k for k, e in enumerate(events) if e.stream == 'joint_states']
+    j, names = events[joints[40]], events[joints[40]].names_or_frame
+    bad = {  # inserted after the 40th joint state
+        'unknown_names': Event('joint_states', j.stamp_ns + 1, ('a', 'b'), np.zeros(2)),
+        'length_mismatch': Event('joint_states', j.stamp_ns + 2, names, j.values[:-1]),
+        'nonfinite': Event('joint_states', j.stamp_ns + 3, names, j.values * np.nan),
+        'backwards_stamp': Event('joint_states', j.stamp_ns - 5_000_000, names, j.values),
+        'zero_stamp': Event('joint_states', 0, names, j.values),
+        'wrong_frame': Event('handle', j.stamp_ns + 4, 'world', np.array([0, -500.0, 0])),
+        'zero_stamp_seat': Event('seat', 0, 'ergometer', np.array([0, 0, 400.0])),
+    }
+    sequence = events[:joints[40] + 1] + list(bad.values()) + events[joints[40] + 1:]
+    for e in sequence:
+        h.send(e.stream, e.message())
+        if e is bad['zero_stamp_seat']:
+            h.send('joint_states', b'\x00\x01\x00\x00\x07')  # not a JointState: decode fails
+    ref = offline(sequence, h.node.settings.pipeline, h.node.settings.params)
+    h.spin_until(lambda: len(h.got['joint_torques']) == finite_rows(ref).sum(), 'torques')
+    np.testing.assert_allclose([m.effort for m in h.got['joint_torques']],
+                               ref.torques[finite_rows(ref)], rtol=1e-12, atol=1e-9)
+    expected = {'joint_states': {'rejected.unknown_names': 1, 'rejected.length_mismatch': 1,
+                                 'rejected.nonfinite': 1, 'rejected.backwards_stamp': 1,
+                                 'rejected.zero_stamp': 1, 'rejected.callback_error': 1,
+                                 'rejected': 6},
+                'handle': {'rejected.wrong_frame': 1, 'rejected': 1},
+                'seat': {'rejected.zero_stamp': 1, 'rejected': 1}}
+    prefix = h.node.get_fully_qualified_name()
+
+    def final_counts():
+        if not h.got['diagnostics']:
+            return None
+        status = {s.name: diag_values(s) for s in h.got['diagnostics'][-1].status}
+        return {stream: {k: int(status[f'{prefix}: {stream}'][k]) for k in keys}
+                for stream, keys in expected.items()}
+
+    h.spin_until(lambda: final_counts() == expected, 'diagnostics with every rejection')
+    last = {s.name: s for s in h.got['diagnostics'][-1].status}
+    assert diag_values(last[f'{prefix}: joint_states'])['last_error'].startswith(ERROR_TEXT)
+    warned = [s for d in h.got['diagnostics'] for s in d.status
+              if s.name == f'{prefix}: joint_states' and s.level == DiagnosticStatus.WARN]
+    assert warned and any('backwards_stamp: 1' in s.message for s in warned)
+    nodes = [s for d in h.got['diagnostics'] for s in d.status if s.name == prefix]
+    assert any(s.level == DiagnosticStatus.WARN for s in nodes)
+
+    def node_status():
+        return next(s for s in h.got['diagnostics'][-1].status if s.name == prefix)
+
+    h.spin_until(lambda: node_status().level == DiagnosticStatus.ERROR, 'inputs stopped')
+    assert 'joint_states: no message for' in node_status().message
+    assert diag_values(node_status())['outputs'] == str(len(ref))
+
+
+def test_namespace_topics_and_recording(harness, tmp_path):
+    h = harness({'record.path': str(tmp_path / 'bag')}, namespace='/erg1')
+    assert {s.topic_name for s in h.node.subscriptions} == {
+        '/erg1/joint_states', '/erg1/handle/wrench', '/erg1/seat/wrench'}
+    assert h.node.count_subscribers('/erg1/joint_torques') == 1
+    assert h.node.count_publishers('/joint_states') == 0
+    events = scenario_events(duration_s=0.5)
+    for e in events:
+        h.send(e.stream, e.message())
+    ref = offline(events, h.node.settings.pipeline, h.node.settings.params)
+    n_out = len(ref)
+    h.spin_until(lambda: len(h.got['kinematics/filtered']) == n_out, 'outputs under /erg1')
+    h.close()  # closes the bag
+    reader = BagReader(tmp_path / 'bag')
+    assert not reader.problems
+    counts = {name: t.message_count for name, t in reader.topics.items()}
+    assert counts['/erg1/joint_states'] == sum(e.stream == 'joint_states' for e in events)
+    assert counts['/erg1/handle/wrench'] == sum(e.stream == 'handle' for e in events)
+    assert counts['/erg1/kinematics/filtered'] == n_out
+    assert counts['/erg1/joint_torques'] == finite_rows(ref).sum() == len(h.got['joint_torques'])
+    sent = [e for e in events if e.stream == 'joint_states']
+    recorded = events_from_bag(tmp_path / 'bag', namespace='/erg1')
+    recorded = [e for e in recorded if e.stream == 'joint_states']
+    assert [e.stamp_ns for e in recorded] == [e.stamp_ns for e in sent]
+    np.testing.assert_array_equal([e.values for e in recorded], [e.values for e in sent])
+
+
+def test_parameters_refuse_with_reasons(harness):
+    h = harness()
+    node = h.node
+    result = node.set_parameters([Parameter('diagnostics.period_s', value=100.0)])[0]
+    assert not result.successful
+    assert 'diagnostics.period_s' in result.reason and '100' in result.reason
+    result = node.set_parameters([Parameter('estimator.window_s', value=0.2)])[0]
+    assert not result.successful and 'read-only' in result.reason
+    assert node.set_parameters([Parameter('diagnostics.period_s', value=0.5)])[0].successful
+    assert node._diagnostics_timer.timer_period_ns == 500_000_000
+    reason = validate([Parameter('rerun.mode', value='web')]).reason
+    assert 'rerun.mode' in reason and "'web'" in reason
+    reason = validate([Parameter('input.name_map', value=['enc3 lumbosacral'])]).reason
+    assert 'input.name_map' in reason and 'enc3 lumbosacral' in reason
+    assert validate([Parameter('input.name_map', value=['enc3:lumbosacral'])]).successful
+    reason = validate([Parameter('record.max_bag_size', value=100)]).reason
+    assert 'record.max_bag_size' in reason and '100' in reason
+    assert not validate([Parameter('model.formulations', value=['newton_euler'])]).successful
+
+
+def test_bad_overrides_stop_the_node_naming_the_value(context):
+    with pytest.raises(InvalidParameterValueException, match='4d'):
+        ErgorowNode(context=context, parameter_overrides=[
+            Parameter('model.representation', value='4d')])
+    with pytest.raises(ParameterError, match='lag_s'):
+        ErgorowNode(context=context, parameter_overrides=[
+            Parameter('estimator.window_s', value=0.1), Parameter('estimator.lag_s', value=0.2)])
+    with pytest.raises(ParameterError, match='lag_s'):
+        settings_from_values({'estimator.window_s': 0.1, 'estimator.lag_s': 0.2})
+
+
+def flatten(tree, prefix=''):
+    out = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out.update(flatten(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
+
+
+def test_params_file_loads_every_parameter(monkeypatch):
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    declared = flatten(yaml.safe_load(PARAMS_FILE.read_text())['ergorow']['ros__parameters'])
+    assert set(declared) == {s.name for s in SPECS}
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=['test', '--ros-args', '--params-file', str(PARAMS_FILE),
+                                  '-p', 'estimator.lag_s:=0.05',
+                                  '-p', 'input.name_map:=["enc3:lumbosacral"]'])
+    try:
+        node = ErgorowNode(context=ctx)
+        overridden = {'estimator.lag_s': 0.05, 'input.name_map': ['enc3:lumbosacral']}
+        for name, value in declared.items():
+            assert node.get_parameter(name).value == overridden.get(name, value), name
+        assert node.settings.pipeline.filt.lag_s == 0.05
+        assert node.settings.pipeline.inputs.name_map == {'enc3': 'lumbosacral'}
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_an_empty_name_map_is_unset_and_means_no_mapping(harness):
+    node = harness().node
+    with pytest.raises(ParameterUninitializedException):
+        node.get_parameter('input.name_map')
+    assert node.settings.pipeline.inputs.name_map == {}
+
+
+def test_help_lists_the_parameters(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        run_node(['--help'])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    assert all(s.name in out for s in SPECS)
+
+
+# ---------------------------------------------------------------- across processes
+
+@pytest.fixture
+def domain(monkeypatch):
+    with localhost_domain(monkeypatch) as ctx_and_procs:
+        yield ctx_and_procs
+
+
+def start_node(procs, name, bag, *extra):
+    return start(procs, [str(BIN / 'ergorow_node'), '--ros-args', '-r', f'__node:={name}',
+                         '-p', 'qos.reliable_inputs:=true', '-p', 'qos.depth:=1000',
+                         '-p', 'qos.output_depth:=1000',
+                         '-p', f'record.path:={bag}', *extra])
+
+
+def start_replay(procs, bag, *extra):
+    return start(procs, [sys.executable, '-m', 'ergorow_ros.ros.replay', str(bag), *extra])
+
+
+class Listener:
+    """This process's subscriber: joint_torques (and joint_states if asked), reliable."""
+
+    def __init__(self, ctx, joint_states=False):
+        self.node = rclpy.create_node('listener', context=ctx)
+        self.torques, self.joints = [], []
+        self.torque_sub = self.node.create_subscription(
+            JointState, '/joint_torques', self.torques.append, RELIABLE_QOS)
+        if joint_states:
+            self.node.create_subscription(JointState, '/joint_states', self.joints.append,
+                                          RELIABLE_QOS)
+        self.ex = SingleThreadedExecutor(context=ctx)
+        self.ex.add_node(self.node)
+
+    def spin_until(self, done, what, timeout_s=30.0, procs=()):
+        spin_until(self.ex, done, what, timeout_s, procs)
+
+
+def test_replay_node_and_listener_in_three_processes(domain, tmp_path):
+    ctx, procs = domain
+    events = scenario_events(strokes=1)
+    write_input_bag(tmp_path / 'input', events)
+    node = start_node(procs, 'ergorow', tmp_path / 'out')
+    listener = Listener(ctx)
+    listener.spin_until(lambda: listener.torque_sub.get_publisher_count() == 1, 'node up',
+                        procs=procs)
+    replay = start_replay(procs, tmp_path / 'input', '--wait-for-subscribers', '1')
+    ref = offline(events, settings_from_values({}).pipeline)
+    n_ref = int(finite_rows(ref).sum())
+    listener.spin_until(lambda: len(listener.torques) == n_ref,
+                        lambda: f'every torque row ({len(listener.torques)} of {n_ref})', 60.0)
+    assert replay.wait(timeout=30) == 0
+    log = stop(node, signal.SIGINT)
+    assert node.returncode == 0, log
+    reader = BagReader(tmp_path / 'out')
+    assert not reader.problems and (tmp_path / 'out' / 'metadata.yaml').is_file()
+    with AnyReader([tmp_path / 'out']) as bag:
+        counts = {c.topic: c.msgcount for c in bag.connections}
+        for conn, _, raw in bag.messages([c for c in bag.connections
+                                          if c.topic == '/joint_torques']):
+            assert tuple(bag.deserialize(raw, conn.msgtype).name) == TORQUE_NAMES
+    assert counts['/joint_torques'] == n_ref
+    assert counts['/joint_states'] == sum(e.stream == 'joint_states' for e in events)
+    assert counts['/handle/wrench'] == sum(e.stream == 'handle' for e in events)
+    recorded = events_from_bag(tmp_path / 'out')
+    assert sorted(e.stamp_ns for e in recorded) == sorted(e.stamp_ns for e in events)
+    node_ref = offline(recorded, settings_from_values({}).pipeline)
+    ok = finite_rows(node_ref)
+    stamps = np.array([stamp_ns(m) for m in listener.torques])
+    np.testing.assert_array_equal(stamps, node_ref.stamp_ns[ok])
+    # Same samples in the node's arrival order (its bag) or in the input bag's order: equal
+    # to rounding (1e-9 N m); the order across streams does not matter.
+    for reference in (node_ref, ref):
+        np.testing.assert_allclose([m.effort for m in listener.torques],
+                                   reference.torques[finite_rows(reference)], rtol=1e-12,
+                                   atol=1e-9)
+
+
+def test_sigterm_keeps_a_complete_bag_and_sigkill_a_recoverable_one(domain, tmp_path):
+    ctx, procs = domain
+    events = scenario_events(strokes=2)
+    write_input_bag(tmp_path / 'input', events)
+    term = start_node(procs, 'ergorow_term', tmp_path / 'term')
+    kill = start_node(procs, 'ergorow_kill', tmp_path / 'kill')
+    listener = Listener(ctx, joint_states=True)
+    listener.spin_until(lambda: listener.torque_sub.get_publisher_count() == 2, 'nodes up',
+                        procs=procs)
+    start_replay(procs, tmp_path / 'input', '--wait-for-subscribers', '2')
+    t0 = events[0].stamp_ns
+    listener.spin_until(lambda: listener.joints and stamp_ns(listener.joints[-1]) - t0 > 2.5e9,
+                        '2.5 s of replay', 60.0, procs=procs)
+    kill.send_signal(signal.SIGKILL)
+    newest_sent_ns = stamp_ns(listener.joints[-1])
+    log = stop(term, signal.SIGTERM)
+    assert term.returncode == 0, log
+    kill.wait(timeout=10)
+    reader = BagReader(tmp_path / 'term')
+    assert not reader.problems
+    with AnyReader([tmp_path / 'term']) as bag:
+        assert sum(c.msgcount for c in bag.connections if c.topic == '/joint_states') > 200
+    damaged = BagReader(tmp_path / 'kill')
+    assert damaged.problems  # no summary, no metadata.yaml
+    report = recover_bag(tmp_path / 'kill')
+    assert report.messages_salvaged > 0
+    recovered = BagReader(tmp_path / 'kill')
+    assert not recovered.problems
+    joints = [convert.decode(m.data, m.msgtype) for m in recovered.messages(['/joint_states'])]
+    newest_kept_ns = max(stamp_ns(m) for m in joints)
+    assert newest_sent_ns - newest_kept_ns < 1.5e9  # flushed about once a second
+    with AnyReader([tmp_path / 'kill']) as bag:
+        assert any(c.topic == '/joint_torques' and c.msgcount > 0 for c in bag.connections)
