@@ -106,7 +106,8 @@ def cmd_process(args: argparse.Namespace) -> int:
     from ergorow_ros.ros.process import process_bag
 
     summary = process_bag(args.bag, args.output, config=_pipeline_config(args),
-                          rerun=not args.no_rerun, progress=not args.quiet)
+                          rerun=not args.no_rerun, progress=not args.quiet,
+                          rerun_spawn=args.rerun_spawn, rerun_connect=args.rerun_connect)
     _print_summary(summary)
     return 0
 
@@ -180,6 +181,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('bag', help='input bag directory or .mcap file')
     p.add_argument('-o', '--output', required=True, help='output directory')
     p.add_argument('--no-rerun', action='store_true', help='do not write the .rrd')
+    p.add_argument('--rerun-spawn', action='store_true',
+                   help='also open a Rerun viewer (bound to 127.0.0.1) on the results')
+    p.add_argument('--rerun-connect', metavar='URL', default=None,
+                   help='also stream to a running viewer, e.g. '
+                        'rerun+http://127.0.0.1:9876/proxy')
     p.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
     _add_pipeline_options(p)
     p.set_defaults(func=cmd_process)

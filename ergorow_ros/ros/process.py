@@ -152,10 +152,13 @@ def _write_outputs(writer: BagWriter, namespace: str, results: Results, report: 
 def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                 config: PipelineConfig | None = None, params: SegmentParams | None = None,
                 rerun: bool = True, progress: bool = True,
-                recording_id: str | None = None) -> ProcessSummary:
+                recording_id: str | None = None, rerun_spawn: bool = False,
+                rerun_connect: str | None = None) -> ProcessSummary:
     """Process ``bag_path`` into ``out_dir``; see the module docstring.
 
-    ``config`` defaults to :meth:`PipelineConfig.offline` (zero lag).
+    ``config`` defaults to :meth:`PipelineConfig.offline` (zero lag). With ``rerun`` the
+    .rrd is written; ``rerun_spawn`` also opens a viewer and ``rerun_connect`` (a
+    ``rerun+http://`` URL) also streams to a running one.
 
     Raises
     ------
@@ -211,16 +214,17 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     summary.decode_errors = feeder.decode_errors
     if rerun and len(summary.results):
         summary.rrd = _write_rrd(out_dir / f'{name}.rrd', summary.results, pipeline.params,
-                                 tracker, recording_id)
+                                 tracker, recording_id, rerun_spawn, rerun_connect)
     summary.elapsed_s = time.perf_counter() - started
     return summary
 
 
 def _write_rrd(path: Path, results: Results, params: SegmentParams, tracker: StrokeTracker,
-               recording_id: str | None) -> Path:
+               recording_id: str | None, spawn: bool, connect_url: str | None) -> Path:
     from ergorow_ros.viz import RerunLogger
 
-    with RerunLogger(rrd_path=path, recording_id=recording_id) as log:
+    with RerunLogger(rrd_path=path, recording_id=recording_id, spawn=spawn,
+                     connect_url=connect_url) as log:
         log.log_static(params)
         log.log_results(results)
         events = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in tracker.events]
