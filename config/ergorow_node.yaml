@@ -15,7 +15,7 @@ ergorow:
       representation: 3d       # 3d | 2d
       formulations: [paper, newton_euler]
     estimator:
-      window_s: 0.12
+      window_s: 0.2
       order: 3
       lag_s: 0.06              # <= window_s / 2
       gap_factor: 3.0
@@ -26,6 +26,7 @@ ergorow:
       handle_height_m: 0.17    # used when the joint states carry no handle_height
       elbow_flare_deg: 0.0
       reach_tolerance_m: 0.02
+      enforce_seat_constraint: true
       name_map: []             # e.g. ['enc_hip:lumbosacral', 'chain:handle']
       frame_id: ergometer
     qos:

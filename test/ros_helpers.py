@@ -24,11 +24,12 @@ from ergorow_ros.ros.recording import open_recording
 from ergorow_ros.stream.pipeline import Pipeline, PipelineConfig
 from ergorow_ros.stream.results import Results
 from ergorow_ros.synth import SynthConfig, synthesize
-from ergorow_ros.topics import HANDLE_WRENCH, JOINT_STATES, SEAT_WRENCH
+from ergorow_ros.topics import HANDLE_WRENCH, JOINT_STATES, SEAT_WRENCH, STRETCHER_WRENCH
 
 BIN = Path(sys.executable).parent
 _RUNS = itertools.count()
-TOPIC = {'joint_states': JOINT_STATES, 'handle': HANDLE_WRENCH, 'seat': SEAT_WRENCH}
+TOPIC = {'joint_states': JOINT_STATES, 'handle': HANDLE_WRENCH, 'seat': SEAT_WRENCH,
+         'stretcher': STRETCHER_WRENCH}
 
 
 class Event(NamedTuple):
@@ -42,6 +43,9 @@ class Event(NamedTuple):
     def message(self):
         if self.stream == 'joint_states':
             return convert.joint_state(self.stamp_ns, self.names_or_frame, self.values)
+        if self.stream == 'stretcher':  # values: force and torque
+            return convert.wrench(self.stamp_ns, self.values[:3], self.names_or_frame,
+                                  self.values[3:])
         return convert.wrench(self.stamp_ns, self.values, frame_id=self.names_or_frame)
 
     def data(self) -> bytes:
@@ -77,6 +81,9 @@ def push(pipe: Pipeline, event: Event) -> None:
         pipe.push_joint_state(event.stamp_ns, event.names_or_frame, event.values)
     elif event.stream == 'handle':
         pipe.push_handle(event.stamp_ns, event.names_or_frame, event.values)
+    elif event.stream == 'stretcher':
+        pipe.push_stretcher(event.stamp_ns, event.names_or_frame, event.values[:3],
+                            event.values[3:])
     else:
         pipe.push_seat(event.stamp_ns, event.names_or_frame, event.values)
 
@@ -106,6 +113,9 @@ def events_from_bag(path, namespace='') -> list[Event]:
         if stream == 'joint_states':
             stamp, names, position = convert.joint_state_fields(msg)
             out.append(Event(stream, stamp, names, position))
+        elif stream == 'stretcher':
+            stamp, frame, force = convert.wrench_fields(msg)
+            out.append(Event(stream, stamp, frame, np.r_[force, convert.wrench_torque(msg)]))
         else:
             stamp, frame, force = convert.wrench_fields(msg)
             out.append(Event(stream, stamp, frame, force))

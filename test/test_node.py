@@ -15,12 +15,14 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
+import pyarrow as pa
 import pytest
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException, ParameterUninitializedException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rerun.chunk import RrdReader
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 import yaml
@@ -31,7 +33,8 @@ from ergorow_ros.model.dynamics import TORQUE_NAMES
 from ergorow_ros.ros import convert
 from ergorow_ros.ros.node import ErgorowNode, run_node
 from ergorow_ros.ros.outputs import MOMENT_NAMES
-from ergorow_ros.ros.parameters import SPECS, settings_from_values, validate
+from ergorow_ros.ros.parameters import SPEC_BY_NAME, SPECS, settings_from_values, validate
+from ergorow_ros.stream.strokes import StrokeTracker
 from ergorow_ros.topics import GENERALIZED_NAMES
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -80,14 +83,16 @@ class Harness:
         self.node = ErgorowNode(context=ctx, namespace=namespace, parameter_overrides=[
             Parameter(k, value=v) for k, v in {**BASE, **overrides}.items()])
         self.probe = rclpy.create_node('probe', context=ctx, namespace=namespace)
-        types = {'joint_states': JointState, 'handle': WrenchStamped, 'seat': WrenchStamped}
+        types = {'joint_states': JointState, 'handle': WrenchStamped, 'seat': WrenchStamped,
+                 'stretcher': WrenchStamped}
         self.pubs = {s: self.probe.create_publisher(types[s], TOPIC[s], RELIABLE_QOS)
                      for s in types}
         self.got = defaultdict(list)
         self.subs = [self.probe.create_subscription(JointState, t, self.got[t].append,
                                                     RELIABLE_QOS) for t in OUTPUTS]
-        self.subs.append(self.probe.create_subscription(
-            DiagnosticArray, '/diagnostics', self.got['diagnostics'].append, RELIABLE_QOS))
+        self.subs += [self.probe.create_subscription(
+            DiagnosticArray, topic, self.got[key].append, RELIABLE_QOS)
+            for topic, key in (('/diagnostics', 'diagnostics'), ('strokes', 'strokes'))]
         self.sent = dict.fromkeys(types, 0)
         self.ex = SingleThreadedExecutor(context=ctx)
         self.ex.add_node(self.node)
@@ -135,10 +140,10 @@ def finite_rows(res):
     return np.isfinite(res.torques).all(axis=1)
 
 
-@pytest.mark.parametrize('period_s', [0.02, 0.0])
-def test_torques_equal_the_pipeline_on_the_same_samples(harness, period_s):
+@pytest.mark.parametrize(('period_s', 'strokes'), [(0.02, 3), (0.0, 1)])
+def test_torques_equal_the_pipeline_on_the_same_samples(harness, period_s, strokes):
     h = harness({'output.period_s': period_s})
-    events = scenario_events(strokes=1)
+    events = scenario_events(strokes=strokes)
     for e in events:
         h.send(e.stream, e.message())
     if period_s == 0:  # steps only on joint states: forces after the last one wait
@@ -164,6 +169,14 @@ def test_torques_equal_the_pipeline_on_the_same_samples(harness, period_s):
     assert tuple(kin[0].name) == GENERALIZED_NAMES and len(kin) == len(ref)
     np.testing.assert_allclose([m.position for m in kin], ref.q, atol=1e-12)
     np.testing.assert_allclose([m.effort for m in kin], ref.qdd, rtol=1e-12, atol=1e-9)
+    summaries = StrokeTracker(h.node.settings.params).push(ref).summaries
+    assert len(summaries) == max(strokes - 2, 0)  # complete once the next one has begun
+    h.spin_until(lambda: len(h.got['strokes']) == len(summaries), 'stroke summaries')
+    for msg, want in zip(h.got['strokes'], summaries):
+        assert stamp_ns(msg) == want.catch_ns
+        values = diag_values(msg.status[0])
+        assert int(values['index']) == want.index
+        assert float(values['work_j']) == pytest.approx(want.work_j, rel=1e-9)
 
 
 def test_torques_follow_the_handle_height_parameter(harness):
@@ -246,21 +259,30 @@ def test_bad_messages_are_counted_and_valid_data_still_flows(harness):
 def test_namespace_topics_and_recording(harness, tmp_path):
     h = harness({'record.path': str(tmp_path / 'bag')}, namespace='/erg1')
     assert {s.topic_name for s in h.node.subscriptions} == {
-        '/erg1/joint_states', '/erg1/handle/wrench', '/erg1/seat/wrench'}
+        '/erg1/joint_states', '/erg1/handle/wrench', '/erg1/seat/wrench',
+        '/erg1/stretcher/wrench'}
     assert h.node.count_subscribers('/erg1/joint_torques') == 1
     assert h.node.count_publishers('/joint_states') == 0
     events = scenario_events(duration_s=0.5)
+    wrench = np.array([1.0, 300.0, -50.0, 0.0, 2.0, 0.0])  # optional stretcher input
+    events += [Event('stretcher', e.stamp_ns + 1, 'ergometer', wrench) for e in events
+               if e.stream == 'handle']
+    events.sort(key=lambda e: e.stamp_ns)
     for e in events:
         h.send(e.stream, e.message())
     ref = offline(events, h.node.settings.pipeline, h.node.settings.params)
+    assert ref.stretcher_residual.shape == (len(ref), 6)
     n_out = len(ref)
     h.spin_until(lambda: len(h.got['kinematics/filtered']) == n_out, 'outputs under /erg1')
+    n_stretcher = sum(e.stream == 'stretcher' for e in events)
+    assert h.node.pipeline.diagnostics()['stretcher']['accepted'] == n_stretcher
     h.close()  # closes the bag
     reader = BagReader(tmp_path / 'bag')
     assert not reader.problems
     counts = {name: t.message_count for name, t in reader.topics.items()}
     assert counts['/erg1/joint_states'] == sum(e.stream == 'joint_states' for e in events)
     assert counts['/erg1/handle/wrench'] == sum(e.stream == 'handle' for e in events)
+    assert counts['/erg1/stretcher/wrench'] == sum(e.stream == 'stretcher' for e in events)
     assert counts['/erg1/kinematics/filtered'] == n_out
     assert counts['/erg1/joint_torques'] == finite_rows(ref).sum() == len(h.got['joint_torques'])
     sent = [e for e in events if e.stream == 'joint_states']
@@ -268,6 +290,23 @@ def test_namespace_topics_and_recording(harness, tmp_path):
     recorded = [e for e in recorded if e.stream == 'joint_states']
     assert [e.stamp_ns for e in recorded] == [e.stamp_ns for e in sent]
     np.testing.assert_array_equal([e.values for e in recorded], [e.values for e in sent])
+
+
+def test_rerun_file_sink_gets_the_torques_at_their_stamps(harness, tmp_path):
+    h = harness({'rerun.mode': 'file', 'rerun.path': str(tmp_path)})
+    events = scenario_events(duration_s=0.5)
+    for e in events:
+        h.send(e.stream, e.message())
+    ref = offline(events, h.node.settings.pipeline, h.node.settings.params)
+    h.spin_until(lambda: len(h.got['kinematics/filtered']) == len(ref), 'outputs')
+    h.close()  # flushes and closes the .rrd
+    (rrd,) = tmp_path.glob('ergorow_*.rrd')
+    stamps = set()
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path.startswith('/torques/paper') and not chunk.is_static:
+            column = chunk.to_record_batch().column('ros_time')
+            stamps.update(column.cast(pa.int64()).to_pylist())
+    assert stamps == set(ref.stamp_ns[finite_rows(ref)].tolist())
 
 
 def test_parameters_refuse_with_reasons(harness):
@@ -315,6 +354,9 @@ def test_params_file_loads_every_parameter(monkeypatch):
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
     declared = flatten(yaml.safe_load(PARAMS_FILE.read_text())['ergorow']['ros__parameters'])
     assert set(declared) == {s.name for s in SPECS}
+    for name, value in declared.items():  # the file states the defaults
+        default = SPEC_BY_NAME[name].default
+        assert value == (list(default) if isinstance(default, tuple) else default), name
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=['test', '--ros-args', '--params-file', str(PARAMS_FILE),
                                   '-p', 'estimator.lag_s:=0.05',

@@ -19,8 +19,8 @@ import numpy as np
 
 from ergorow_ros.stream.pipeline import Pipeline
 
-STREAMS = ('joint_states', 'handle', 'seat')
-"""Stream keys, as in :meth:`Pipeline.diagnostics`."""
+STREAMS = ('joint_states', 'handle', 'seat', 'stretcher')
+"""Stream keys, as in :meth:`Pipeline.diagnostics` (``stretcher`` is optional)."""
 
 
 @dataclass
@@ -65,9 +65,11 @@ class InputQueue:
     joint: list[tuple[int, tuple[str, ...], np.ndarray]] = field(default_factory=list)
     handle: list[tuple[int, str, np.ndarray]] = field(default_factory=list)
     seat: list[tuple[int, str, np.ndarray]] = field(default_factory=list)
+    stretcher: list[tuple[int, str, np.ndarray]] = field(default_factory=list)
+    """Stretcher samples carry force and torque, shape (6,)."""
 
     def __len__(self) -> int:
-        return len(self.joint) + len(self.handle) + len(self.seat)
+        return len(self.joint) + len(self.handle) + len(self.seat) + len(self.stretcher)
 
     def feed(self, pipe: Pipeline, counters: dict[str, InputCounters]) -> None:
         """Push everything queued into ``pipe`` (wrenches first) and empty the queue.
@@ -75,8 +77,12 @@ class InputQueue:
         Pushes that raise are retried one sample at a time; samples that still raise are
         counted in ``counters[stream]`` as callback errors.
         """
+        def stretcher(t: np.ndarray, frames: list[str], w: np.ndarray) -> None:
+            pipe.push_stretcher(t, frames, w[:, :3], w[:, 3:])
+
         for stream, samples, push in (('handle', self.handle, pipe.push_handle),
-                                      ('seat', self.seat, pipe.push_seat)):
+                                      ('seat', self.seat, pipe.push_seat),
+                                      ('stretcher', self.stretcher, stretcher)):
             if samples:
                 _push(samples, lambda chunk, push=push: push(
                     np.array([s[0] for s in chunk], dtype=np.int64), [s[1] for s in chunk],
@@ -85,7 +91,7 @@ class InputQueue:
             _push(run, lambda chunk: pipe.push_joint_states(
                 np.array([s[0] for s in chunk], dtype=np.int64), chunk[0][1],
                 np.stack([s[2] for s in chunk])), counters['joint_states'])
-        self.joint, self.handle, self.seat = [], [], []
+        self.joint, self.handle, self.seat, self.stretcher = [], [], [], []
 
 
 def _runs(samples: list[tuple[int, tuple[str, ...], np.ndarray]]) -> list[list]:

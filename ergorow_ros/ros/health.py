@@ -9,11 +9,13 @@ i.e. the differences since the previous call:
 * ``error``: it delivered before but not in this period, or rows went out without its force
   (stalled);
 * ``warn``: samples were rejected (any reason, callback errors included), lost in transport,
-  dropped on overflow, or a gap restarted the estimator in this period;
+  dropped on overflow, or a gap restarted the estimator in this period (for the node: also
+  a pipeline step that raised);
 * ``ok`` otherwise.
 
 The node status takes the worst stream level (a stale stream counts as a warning while
-another stream delivers; all stale gives ``stale``, waiting for inputs).
+another stream delivers; all stale gives ``stale``, waiting for inputs). The optional
+``stretcher`` stream only counts once it has delivered.
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from ergorow_ros.ros.feed import STREAMS, InputCounters
+
+OPTIONAL = ('stretcher',)
+"""Streams that may be absent: never having delivered is not a problem."""
 
 Status = tuple[str, str, str, dict[str, object]]
 """(name, level, message, key-values), as :func:`ergorow_ros.ros.convert.diagnostic_array`."""
@@ -32,12 +37,20 @@ _PROBLEMS = ('rejected', 'lost_in_transport', 'dropped_overflow', 'gaps')
 
 @dataclass
 class OutputCounters:
-    """What the node published: result rows, messages, and the newest row's delay."""
+    """What the node published: result rows, messages, strokes, and step errors."""
 
     rows: int = 0
     messages: int = 0
+    strokes: int = 0
+    errors: int = 0
+    last_error: str = ''
     delay_s: float = float('nan')
     """Publish time minus the stamp of the newest row, s (needs sensor stamps on this clock)."""
+
+    def error(self, err: BaseException) -> None:
+        """Count one pipeline step that raised ``err`` (its inputs are lost)."""
+        self.errors += 1
+        self.last_error = f'{type(err).__name__}: {err}'
 
 
 def stream_values(pipeline_diag: Mapping[str, object], counters: InputCounters) -> dict:
@@ -65,6 +78,7 @@ class Health:
         self.lag_s = lag_s
         self._previous: dict[str, dict] = {}
         self._previous_rows = 0
+        self._previous_errors = 0
 
     def statuses(self, elapsed_s: float, pipeline_diag: Mapping[str, Mapping[str, object]],
                  inputs: Mapping[str, InputCounters], outputs: OutputCounters,
@@ -74,19 +88,25 @@ class Health:
         for stream in STREAMS:
             values = stream_values(pipeline_diag.get(stream, {}), inputs[stream])
             out.append(self._stream_status(stream, values, elapsed_s))
-        levels = [status[1] for status in out]
+        counted = [(stream, status) for stream, status in zip(STREAMS, out, strict=True)
+                   if not (stream in OPTIONAL and status[1] == 'stale')]
         rows = outputs.rows - self._previous_rows
-        self._previous_rows = outputs.rows
-        if all(level == 'stale' for level in levels):
+        errors = outputs.errors - self._previous_errors
+        self._previous_rows, self._previous_errors = outputs.rows, outputs.errors
+        if all(status[1] == 'stale' for _, status in counted):
             level, text = 'stale', 'waiting for inputs'
         else:
-            level = max(levels, key=_RANK.__getitem__)
+            level = max((status[1] for _, status in counted), key=_RANK.__getitem__)
             level = 'warn' if level == 'stale' else level
-            bad = [f'{s}: {status[2]}' for s, status in zip(STREAMS, out, strict=True)
-                   if status[1] != 'ok']
+            bad = [f'{s}: {status[2]}' for s, status in counted if status[1] != 'ok']
+            if errors:
+                level = max(level, 'warn', key=_RANK.__getitem__)
+                bad.append(f'{errors} pipeline steps failed ({outputs.last_error})')
             text = '; '.join(bad) if bad else f'{rows / elapsed_s:.1f} results/s'
         values = {'output_rate_hz': round(rows / elapsed_s, 3), 'outputs': outputs.rows,
-                  'published_messages': outputs.messages, 'lag_s': self.lag_s,
+                  'published_messages': outputs.messages, 'strokes': outputs.strokes,
+                  'step_errors': outputs.errors, 'last_error': outputs.last_error,
+                  'lag_s': self.lag_s,
                   'delay_s': outputs.delay_s, 'period_s': round(elapsed_s, 6), **extra}
         out.append((self.prefix, level, text, values))
         return out

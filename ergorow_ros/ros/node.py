@@ -27,6 +27,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
@@ -42,17 +43,26 @@ from ergorow_ros.errors import ErgorowError
 from ergorow_ros.ros import convert
 from ergorow_ros.ros.feed import STREAMS, InputCounters, InputQueue
 from ergorow_ros.ros.health import Health, OutputCounters
-from ergorow_ros.ros.outputs import OUTPUT_TOPICS, encode_results
+from ergorow_ros.ros.outputs import (
+    EVENT_TOPICS,
+    OUTPUT_TOPICS,
+    alert_message,
+    encode_results,
+    stroke_message,
+)
 from ergorow_ros.ros.parameters import SPECS, NodeSettings, settings_from_values, validate
 from ergorow_ros.ros.recording import INPUT_TOPICS, open_recording
 from ergorow_ros.stream.pipeline import Pipeline
 from ergorow_ros.stream.results import Results
+from ergorow_ros.stream.strokes import StrokeReport, StrokeTracker
 from ergorow_ros.topics import (
     DIAGNOSTICS,
     HANDLE_WRENCH,
     JOINT_STATE_TYPE,
     JOINT_STATES,
     SEAT_WRENCH,
+    STRETCHER_WRENCH,
+    STROKES,
     WRENCH_STAMPED_TYPE,
 )
 from ergorow_ros.viz import RerunLogger
@@ -70,6 +80,12 @@ def run_path(path: str, suffix: str = '') -> Path:
     while candidate.exists():
         candidate, k = base / f'{stem}_{k}{suffix}', k + 1
     return candidate
+
+
+def _wrench6(msg: WrenchStamped) -> tuple[int, str, np.ndarray]:
+    """(stamp_ns, frame_id, force and torque (6,)) of a WrenchStamped."""
+    stamp, frame, force = convert.wrench_fields(msg)
+    return stamp, frame, np.concatenate([force, convert.wrench_torque(msg)])
 
 
 class ErgorowNode(Node):
@@ -100,6 +116,7 @@ class ErgorowNode(Node):
         self.settings: NodeSettings = settings_from_values(values)
         s = self.settings
         self.pipeline = Pipeline(s.pipeline, s.params)
+        self.tracker = StrokeTracker(s.params)
         self.inputs = {stream: InputCounters() for stream in STREAMS}
         self.outputs = OutputCounters()
         self._queue = InputQueue()
@@ -110,8 +127,10 @@ class ErgorowNode(Node):
         out_qos = QoSProfile(depth=s.output_depth, reliability=ReliabilityPolicy.RELIABLE)
         self._output_publishers = {topic: self.create_publisher(JointState, topic, out_qos)
                                    for topic in OUTPUT_TOPICS}
+        self._output_publishers[STROKES] = self.create_publisher(DiagnosticArray, STROKES,
+                                                                 out_qos)
         self._recorded = {topic: self.resolve_topic_name(topic)
-                          for topic in (*INPUT_TOPICS, *OUTPUT_TOPICS)}
+                          for topic in (*INPUT_TOPICS, *OUTPUT_TOPICS, *EVENT_TOPICS)}
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, out_qos)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=s.depth,
                          reliability=ReliabilityPolicy.RELIABLE if s.reliable_inputs
@@ -122,6 +141,8 @@ class ErgorowNode(Node):
                                  raw=True)
         self.create_subscription(WrenchStamped, SEAT_WRENCH, self.on_seat_wrench, qos,
                                  raw=True)
+        self.create_subscription(WrenchStamped, STRETCHER_WRENCH, self.on_stretcher_wrench,
+                                 qos, raw=True)
         self._step_timer = (self.create_timer(s.output_period_s, self.on_step_timer)
                             if s.output_period_s > 0 else None)
         self._diagnostics_timer = self.create_timer(s.diagnostics_period_s,
@@ -139,7 +160,7 @@ class ErgorowNode(Node):
         qos = RELIABLE if s.reliable_inputs else SENSOR_DATA
         return open_recording(run_path(s.record_path), resolve=self.resolve_topic_name,
                               input_qos=dict.fromkeys(INPUT_TOPICS, (qos,)),
-                              max_bag_size=s.max_bag_size,
+                              extra_topics=EVENT_TOPICS, max_bag_size=s.max_bag_size,
                               max_bag_duration_s=s.max_bag_duration_s)
 
     def _open_rerun(self) -> RerunLogger | None:
@@ -169,6 +190,11 @@ class ErgorowNode(Node):
         self._receive('seat', SEAT_WRENCH, WRENCH_STAMPED_TYPE, data, info,
                       lambda m: self._queue.seat.append(convert.wrench_fields(m)))
 
+    def on_stretcher_wrench(self, data: bytes, info: dict) -> None:
+        """Queue one stretcher wrench message (force and torque; optional input)."""
+        self._receive('stretcher', STRETCHER_WRENCH, WRENCH_STAMPED_TYPE, data, info,
+                      lambda m: self._queue.stretcher.append(_wrench6(m)))
+
     def _receive(self, stream: str, topic: str, msgtype: str, data: bytes, info: dict,
                  enqueue: Callable[[object], None]) -> None:
         """Count, decode, record and queue one message; an exception only counts."""
@@ -192,11 +218,12 @@ class ErgorowNode(Node):
             self._queue.feed(self.pipeline, self.inputs)
         try:
             results = self.pipeline.pop()
+            report = self.tracker.push(results)
         except Exception as err:
-            self.inputs['joint_states'].error(err)
+            self.outputs.error(err)
             return
         if len(results):
-            self._while_up(self._publish, results)
+            self._while_up(self._publish, results, report)
 
     def _while_up(self, action: Callable[..., None], *args: object) -> None:
         """Run ``action``; if it fails because a signal shut the context down, stop quietly."""
@@ -206,17 +233,27 @@ class ErgorowNode(Node):
             if self.context.ok():
                 raise
 
-    def _publish(self, results: Results) -> None:
+    def _publish(self, results: Results, report: StrokeReport) -> None:
         now_ns = self._now_ns()
-        for topic, _, data in encode_results(results):
+        messages = [(topic, data) for topic, _, data in encode_results(results)]
+        events = [stroke_message(s) for s in report.summaries]
+        events += [alert_message(a) for a in report.alerts]
+        messages += [(STROKES, data) for _, data in events]
+        for topic, data in messages:
             self._output_publishers[topic].publish(data)
             if self.writer is not None:
                 self.writer.write(self._recorded[topic], data, now_ns)
-            self.outputs.messages += 1
+        self.outputs.messages += len(messages)
         self.outputs.rows += len(results)
+        self.outputs.strokes += len(report.summaries)
         self.outputs.delay_s = (time.time_ns() - int(results.stamp_ns[-1])) * 1e-9
         if self.rerun is not None:
             self.rerun.log_live(results)
+            marks = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in report.events]
+            marks += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
+                      for a in report.alerts]
+            if marks:
+                self.rerun.log_events(sorted(marks))
 
     def on_diagnostics_timer(self) -> None:
         """Publish (and record) the per-period diagnostics."""

@@ -31,13 +31,14 @@ from ergorow_ros.stream.inputs import InputConfig
 from ergorow_ros.stream.pipeline import Formulation, PipelineConfig
 from ergorow_ros.topics import (
     ANATOMICAL_NAMES,
-    FRAME_ID,
     GENERALIZED_NAMES,
     HANDLE_HEIGHT_NAME,
     HANDLE_NAME,
     SHOULDER_NAME,
 )
 
+_PIPE = PipelineConfig()
+"""The pipeline defaults, which the model, estimator, sync and input parameters default to."""
 RERUN_MODES = ('off', 'file', 'spawn', 'connect', 'serve')
 CANONICAL_NAMES = (*GENERALIZED_NAMES, *ANATOMICAL_NAMES, HANDLE_NAME, HANDLE_HEIGHT_NAME,
                    SHOULDER_NAME)
@@ -78,6 +79,7 @@ class Spec:
         return self.default
 
 
+_IN = _PIPE.inputs
 SPECS: tuple[Spec, ...] = (
     Spec('subject.preset', 'paper', "segment table: 'paper' (Tables 1-2, scaled by mass / "
          "70 kg and height / 1.70 m) or 'de_leva' (de Leva 1996)", choices=('paper', 'de_leva')),
@@ -86,29 +88,35 @@ SPECS: tuple[Spec, ...] = (
     Spec('subject.sex', 'male', "de Leva table; 'paper' needs 'male'", choices=('male', 'female')),
     Spec('subject.segments_file', '', "YAML segment table (layout of "
          "config/paper_segments.yaml); when set it replaces the preset; '' = none"),
-    Spec('model.representation', '3d', "'3d' or the sagittal '2d' model (q6 = q8 = 0)",
-         choices=('3d', '2d')),
-    Spec('model.formulations', tuple(f.value for f in Formulation),
+    Spec('model.representation', _PIPE.representation,
+         "'3d' or the sagittal '2d' model (q6 = q8 = 0)", choices=('3d', '2d')),
+    Spec('model.formulations', tuple(_PIPE.formulations),
          "torques to compute; 'paper' always, 'newton_euler' adds joint_moments",
          choices=tuple(f.value for f in Formulation)),
-    Spec('estimator.window_s', 0.12, 'local-polynomial window in s', (0.01, 2.0)),
-    Spec('estimator.order', 3, 'local-polynomial order', (2, 6)),
-    Spec('estimator.lag_s', 0.06, 'fixed output lag in s, in [0, window_s / 2]', (0.0, 1.0)),
-    Spec('estimator.gap_factor', 3.0, 'an interval longer than this many nominal periods is '
-         'a gap that restarts the estimator', (1.01, 100.0)),
-    Spec('sync.stall_timeout_s', 0.5, 'a force stream trailing the joint states by more than '
-         'this (stamp time, s) is stalled: rows go out without its force', (0.01, 10.0)),
-    Spec('sync.max_buffer_s', 10.0, 'bound of every input buffer in s of stamp time; must '
-         'exceed window_s + stall_timeout_s', (0.5, 600.0)),
-    Spec('input.handle_height_m', 0.17, "handle height z7 in m when the joint states have no "
-         "'handle_height'", (-0.5, 1.5)),
-    Spec('input.elbow_flare_deg', 0.0, "elbow swivel closure in deg when no 'shoulder' (q5) "
-         "is measured; 0 = arms in the sagittal plane", (-90.0, 90.0)),
-    Spec('input.reach_tolerance_m', 0.02, 'slack before an arm pose is flagged unreachable, m',
-         (0.0, 0.5)),
+    Spec('estimator.window_s', _PIPE.filt.window_s, 'local-polynomial window in s',
+         (0.01, 2.0)),
+    Spec('estimator.order', _PIPE.filt.order, 'local-polynomial order', (2, 6)),
+    Spec('estimator.lag_s', _PIPE.filt.lag_s, 'fixed output lag in s, in [0, window_s / 2]',
+         (0.0, 1.0)),
+    Spec('estimator.gap_factor', _PIPE.gap_factor, 'an interval longer than this many '
+         'nominal periods is a gap that restarts the estimator', (1.01, 100.0)),
+    Spec('sync.stall_timeout_s', _PIPE.stall_timeout_s, 'a force stream trailing the joint '
+         'states by more than this (stamp time, s) is stalled: rows go out without its force',
+         (0.01, 10.0)),
+    Spec('sync.max_buffer_s', _PIPE.max_buffer_s, 'bound of every input buffer in s of stamp '
+         'time; must exceed window_s + stall_timeout_s', (0.5, 600.0)),
+    Spec('input.handle_height_m', _IN.handle_height_m, 'handle height z7 in m when the joint '
+         "states have no 'handle_height'", (-0.5, 1.5)),
+    Spec('input.elbow_flare_deg', math.degrees(_IN.elbow_flare_rad), 'elbow swivel closure in '
+         "deg when no 'shoulder' (q5) is measured; 0 = arms in the sagittal plane",
+         (-90.0, 90.0)),
+    Spec('input.reach_tolerance_m', _IN.reach_tolerance_m, 'slack before an arm pose is '
+         'flagged unreachable, m', (0.0, 0.5)),
+    Spec('input.enforce_seat_constraint', _IN.enforce_seat_constraint, 'project measured leg '
+         'angles on the seat constraint l1 sin q1 = l2 sin q2 (the residual is reported)'),
     Spec('input.name_map', (), "sensor names to canonical ones, 'sensor:canonical' pairs "
-         f"(canonical: {', '.join(CANONICAL_NAMES)})"),
-    Spec('input.frame_id', FRAME_ID, 'frame the wrench messages must be expressed in'),
+         f"(canonical: {', '.join(CANONICAL_NAMES)}); unset = none"),
+    Spec('input.frame_id', _PIPE.frame_id, 'frame the wrench messages must be expressed in'),
     Spec('qos.reliable_inputs', False, 'subscribe the inputs reliable (for lossless replay) '
          'instead of best effort (sensor data)'),
     Spec('qos.depth', 100, 'keep-last depth of the input subscriptions', (1, 100_000)),
@@ -220,7 +228,8 @@ def settings_from_values(values: Mapping[str, object]) -> NodeSettings:
     name_map = dict(item.split(':', 1) for item in v['input.name_map'])
     inputs = InputConfig(name_map=name_map, handle_height_m=v['input.handle_height_m'],
                          elbow_flare_rad=math.radians(v['input.elbow_flare_deg']),
-                         reach_tolerance_m=v['input.reach_tolerance_m'])
+                         reach_tolerance_m=v['input.reach_tolerance_m'],
+                         enforce_seat_constraint=v['input.enforce_seat_constraint'])
     pipeline = PipelineConfig(
         filt=LocalPolyFilter(v['estimator.window_s'], v['estimator.order'], v['estimator.lag_s']),
         gap_factor=v['estimator.gap_factor'], stall_timeout_s=v['sync.stall_timeout_s'],
