@@ -31,7 +31,7 @@ ergorow:
       frame_id: ergometer
     qos:
       reliable_inputs: false   # true for lossless replay (ergorow replay publishes the recorded QoS)
-      depth: 100
+      depth: 1000
       output_depth: 10
     output:
       period_s: 0.02           # 0 = one pipeline step per joint-state message

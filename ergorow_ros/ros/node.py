@@ -30,6 +30,7 @@ from geometry_msgs.msg import WrenchStamped
 import numpy as np
 import rclpy
 from rclpy.context import Context
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -68,6 +69,11 @@ from ergorow_ros.topics import (
 from ergorow_ros.viz import RerunLogger
 
 NODE_NAME = 'ergorow'
+NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
+"""Output publishers get no QoS-event handlers: a reliable, volatile offer suits every
+volatile subscriber, and each handler costs the executor time on every message (a third of
+its per-message overhead with ten of them). The input subscriptions keep theirs, which warn
+about incompatible publishers."""
 
 
 def run_path(path: str, suffix: str = '') -> Path:
@@ -125,13 +131,14 @@ class ErgorowNode(Node):
         self.writer = self._open_recording()
         self.rerun = self._open_rerun()
         out_qos = QoSProfile(depth=s.output_depth, reliability=ReliabilityPolicy.RELIABLE)
-        self._output_publishers = {topic: self.create_publisher(JointState, topic, out_qos)
-                                   for topic in OUTPUT_TOPICS}
-        self._output_publishers[STROKES] = self.create_publisher(DiagnosticArray, STROKES,
-                                                                 out_qos)
+        self._output_publishers = {
+            topic: self.create_publisher(msgtype, topic, out_qos, event_callbacks=NO_EVENTS)
+            for topic, msgtype in (*((t, JointState) for t in OUTPUT_TOPICS),
+                                   (STROKES, DiagnosticArray))}
         self._recorded = {topic: self.resolve_topic_name(topic)
                           for topic in (*INPUT_TOPICS, *OUTPUT_TOPICS, *EVENT_TOPICS)}
-        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, out_qos)
+        self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, out_qos,
+                                                  event_callbacks=NO_EVENTS)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=s.depth,
                          reliability=ReliabilityPolicy.RELIABLE if s.reliable_inputs
                          else ReliabilityPolicy.BEST_EFFORT,

@@ -119,7 +119,9 @@ SPECS: tuple[Spec, ...] = (
     Spec('input.frame_id', _PIPE.frame_id, 'frame the wrench messages must be expressed in'),
     Spec('qos.reliable_inputs', False, 'subscribe the inputs reliable (for lossless replay) '
          'instead of best effort (sensor data)'),
-    Spec('qos.depth', 100, 'keep-last depth of the input subscriptions', (1, 100_000)),
+    Spec('qos.depth', 1000, 'keep-last depth of the input subscriptions: 1 s of a 1 kHz '
+         'stream, so a node held up by the scheduler catches up instead of dropping',
+         (1, 100_000)),
     Spec('qos.output_depth', 10, 'keep-last depth of the reliable output publishers (a '
          'subscriber more than this many messages behind loses the oldest)', (1, 100_000)),
     Spec('output.period_s', 0.02, 'period of the pipeline step (drain inputs, pop, publish) '
