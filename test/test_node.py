@@ -380,12 +380,13 @@ def test_an_empty_name_map_is_unset_and_means_no_mapping(harness):
     assert node.settings.pipeline.inputs.name_map == {}
 
 
-def test_help_lists_the_parameters(capsys):
+def test_help_and_docs_list_every_parameter(capsys):
     with pytest.raises(SystemExit) as exit_info:
         run_node(['--help'])
     assert exit_info.value.code == 0
     out = capsys.readouterr().out
-    assert all(s.name in out for s in SPECS)
+    docs = (ROOT / 'docs' / 'node.md').read_text()
+    assert all(s.name in out and f'`{s.name}`' in docs for s in SPECS)
 
 
 # ---------------------------------------------------------------- across processes

@@ -1,27 +1,25 @@
 """``ergorow_node``: the live node around :class:`~ergorow_ros.stream.pipeline.Pipeline`.
 
-Subscribes ``joint_states``, ``handle/wrench`` and ``seat/wrench`` (relative names, raw CDR,
-decoded once), publishes ``joint_torques``, ``joint_moments`` and ``kinematics/filtered``
-(reliable, depth ``qos.output_depth`` = 10, the bytes of
-:func:`~ergorow_ros.ros.outputs.encode_results`) and
-``/diagnostics`` once per ``diagnostics.period_s``; optionally records inputs and outputs
-into one rosbag2 bag and logs to Rerun. Parameters: :mod:`ergorow_ros.ros.parameters`.
-See docs/node.md.
+Subscribes ``joint_states``, ``handle/wrench``, ``seat/wrench`` and the optional
+``stretcher/wrench`` (relative names, raw CDR, decoded once) and publishes
+``joint_torques``, ``joint_moments``, ``kinematics/filtered`` (the bytes of
+:func:`~ergorow_ros.ros.outputs.encode_results`), ``strokes`` (per-stroke summaries and
+lumbar alerts of :class:`~ergorow_ros.stream.strokes.StrokeTracker`) and ``/diagnostics``
+once per ``diagnostics.period_s``; optionally it records inputs and outputs into one
+rosbag2 bag and logs to Rerun. Parameters: :mod:`ergorow_ros.ros.parameters`; topics, QoS
+and diagnostics keys: docs/node.md.
 
 The callbacks only decode, record and queue. A timer (``output.period_s``, 20 ms by
-default) drains the queue into the pipeline in chunks, pops and publishes: the pipeline's
-cost is mostly per call, so this is about four times cheaper per sample than stepping
-after every joint state at 200 Hz, for at most one period of extra latency on top of
-``estimator.lag_s`` (figures in docs/benchmarks.md). ``output.period_s = 0`` steps after
-every joint-state message instead.
+default) pushes the queue into the pipeline in chunks, pops and publishes. The pipeline's
+cost is mostly per call, so at 200 Hz joint states with 1 kHz wrenches this takes 0.7 of
+the CPU of a step after every joint state (``output.period_s = 0``), for about 6 ms more
+median latency on top of ``estimator.lag_s`` (docs/benchmarks.md, "Node").
 """
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable, Sequence
-from datetime import datetime
-from pathlib import Path
 import sys
 import time
 
@@ -39,7 +37,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 
-from ergorow_ros.bag import RELIABLE, SENSOR_DATA, BagWriter
 from ergorow_ros.errors import ErgorowError
 from ergorow_ros.ros import convert
 from ergorow_ros.ros.feed import STREAMS, InputCounters, InputQueue
@@ -52,7 +49,8 @@ from ergorow_ros.ros.outputs import (
     stroke_message,
 )
 from ergorow_ros.ros.parameters import SPECS, NodeSettings, settings_from_values, validate
-from ergorow_ros.ros.recording import INPUT_TOPICS, open_recording
+from ergorow_ros.ros.recording import INPUT_TOPICS
+from ergorow_ros.ros.sinks import open_node_recording, open_rerun
 from ergorow_ros.stream.pipeline import Pipeline
 from ergorow_ros.stream.results import Results
 from ergorow_ros.stream.strokes import StrokeReport, StrokeTracker
@@ -66,7 +64,6 @@ from ergorow_ros.topics import (
     STROKES,
     WRENCH_STAMPED_TYPE,
 )
-from ergorow_ros.viz import RerunLogger
 
 NODE_NAME = 'ergorow'
 NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
@@ -74,18 +71,6 @@ NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 volatile subscriber, and each handler costs the executor time on every message (a third of
 its per-message overhead with ten of them). The input subscriptions keep theirs, which warn
 about incompatible publishers."""
-
-
-def run_path(path: str, suffix: str = '') -> Path:
-    """``path`` itself, or a new ``ergorow_<YYYYmmdd_HHMMSS><suffix>`` in it if a directory."""
-    base = Path(path or '.')
-    if not base.is_dir():
-        return base
-    stem = f"ergorow_{datetime.now():%Y%m%d_%H%M%S}"
-    candidate, k = base / f'{stem}{suffix}', 1
-    while candidate.exists():
-        candidate, k = base / f'{stem}_{k}{suffix}', k + 1
-    return candidate
 
 
 def _wrench6(msg: WrenchStamped) -> tuple[int, str, np.ndarray]:
@@ -128,8 +113,13 @@ class ErgorowNode(Node):
         self._queue = InputQueue()
         self._health = Health(self.get_fully_qualified_name(), self.pipeline.lag_s)
         self._last_diagnostics_s = time.monotonic()
-        self.writer = self._open_recording()
-        self.rerun = self._open_rerun()
+        self.writer = open_node_recording(s, self.resolve_topic_name)
+        try:
+            self.rerun = open_rerun(s, self.pipeline.params)
+        except BaseException:
+            if self.writer is not None:
+                self.writer.close()
+            raise
         out_qos = QoSProfile(depth=s.output_depth, reliability=ReliabilityPolicy.RELIABLE)
         self._output_publishers = {
             topic: self.create_publisher(msgtype, topic, out_qos, event_callbacks=NO_EVENTS)
@@ -159,26 +149,6 @@ class ErgorowNode(Node):
             f'lag {self.pipeline.lag_s:.3f} s, step every {s.output_period_s:g} s, inputs '
             f"{'reliable' if s.reliable_inputs else 'best effort'}, recording "
             f"{self.writer.path if self.writer else 'off'}, rerun {s.rerun_mode}")
-
-    def _open_recording(self) -> BagWriter | None:
-        s = self.settings
-        if not s.record_path:
-            return None
-        qos = RELIABLE if s.reliable_inputs else SENSOR_DATA
-        return open_recording(run_path(s.record_path), resolve=self.resolve_topic_name,
-                              input_qos=dict.fromkeys(INPUT_TOPICS, (qos,)),
-                              extra_topics=EVENT_TOPICS, max_bag_size=s.max_bag_size,
-                              max_bag_duration_s=s.max_bag_duration_s)
-
-    def _open_rerun(self) -> RerunLogger | None:
-        s = self.settings
-        if s.rerun_mode == 'off':
-            return None
-        sinks = {'file': {'rrd_path': run_path(s.rerun_path, '.rrd')}, 'spawn': {'spawn': True},
-                 'connect': {'connect_url': s.rerun_url}, 'serve': {'serve_port': s.rerun_port}}
-        logger = RerunLogger(**sinks[s.rerun_mode])
-        logger.log_static(self.pipeline.params)
-        return logger
 
     def on_joint_state(self, data: bytes, info: dict) -> None:
         """Queue one joint-state message (and step the pipeline if ``output.period_s`` = 0)."""
