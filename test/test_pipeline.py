@@ -243,3 +243,32 @@ def test_stretcher_residual_against_newton_euler_ankle_load(clean):
         np.testing.assert_allclose(np.median(r[ok, :3], axis=0), expected, atol=3.0)
         assert np.percentile(np.abs(r[ok, 3]), 90) < 15.0
     assert 'stretcher' in pipe.diagnostics()
+
+
+def test_clock_jump_resets_instead_of_rejecting_everything(noisy):
+    """A looped replay: the second pass repeats the first pass's stamps and is processed."""
+    s = noisy
+    handle, seat = forces(s)
+    pipe = Pipeline()
+    parts = []
+    for _ in range(2):
+        pipe.push_joint_states(s.joint_stamp_ns, s.joint_names, s.joint_position)
+        pipe.push_handle(s.handle_stamp_ns, 'ergometer', handle)
+        pipe.push_seat(s.seat_stamp_ns, 'ergometer', seat)
+        parts.append(pipe.pop())
+    parts.append(pipe.flush())
+    res = Results.concatenate(parts)
+    _, once = run_batch(s)
+    assert pipe.clock_jumps == 1
+    assert pipe.diagnostics()['joint_states']['rejected.backwards_stamp'] == 0
+    assert len(res) >= 2 * len(once) - 50
+    np.testing.assert_allclose(res.torques[-len(once):], once.torques, atol=1e-6)
+
+
+def test_explicit_reset_keeps_counters(noisy):
+    pipe, _ = run_batch(noisy)
+    accepted = pipe.diagnostics()['joint_states']['accepted']
+    pipe.reset()
+    pipe.push_joint_state(int(noisy.joint_stamp_ns[0]), noisy.joint_names,
+                          noisy.joint_position[0])
+    assert pipe.diagnostics()['joint_states']['accepted'] == accepted + 1

@@ -70,6 +70,12 @@ def wrench_torque(msg: WrenchStamped) -> np.ndarray:
     return np.array([m.x, m.y, m.z])
 
 
+def wrench6_fields(msg: WrenchStamped) -> tuple[int, str, np.ndarray]:
+    """(stamp_ns, frame_id, force and torque (6,)) of a WrenchStamped."""
+    stamp, frame, force = wrench_fields(msg)
+    return stamp, frame, np.concatenate([force, wrench_torque(msg)])
+
+
 def joint_state(t_ns: int, names: Sequence[str], position: Iterable[float] = (),
                 velocity: Iterable[float] = (), effort: Iterable[float] = (),
                 frame_id: str = FRAME_ID) -> JointState:

@@ -25,7 +25,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.event_handler import PublisherEventCallbacks
@@ -71,12 +70,6 @@ NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 volatile subscriber, and each handler costs the executor time on every message (a third of
 its per-message overhead with ten of them). The input subscriptions keep theirs, which warn
 about incompatible publishers."""
-
-
-def _wrench6(msg: WrenchStamped) -> tuple[int, str, np.ndarray]:
-    """(stamp_ns, frame_id, force and torque (6,)) of a WrenchStamped."""
-    stamp, frame, force = convert.wrench_fields(msg)
-    return stamp, frame, np.concatenate([force, convert.wrench_torque(msg)])
 
 
 class ErgorowNode(Node):
@@ -170,7 +163,7 @@ class ErgorowNode(Node):
     def on_stretcher_wrench(self, data: bytes, info: dict) -> None:
         """Queue one stretcher wrench message (force and torque; optional input)."""
         self._receive('stretcher', STRETCHER_WRENCH, WRENCH_STAMPED_TYPE, data, info,
-                      lambda m: self._queue.stretcher.append(_wrench6(m)))
+                      lambda m: self._queue.stretcher.append(convert.wrench6_fields(m)))
 
     def _receive(self, stream: str, topic: str, msgtype: str, data: bytes, info: dict,
                  enqueue: Callable[[object], None]) -> None:

@@ -12,11 +12,9 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
-import itertools
 from pathlib import Path
 import time
 
-import numpy as np
 from tqdm import tqdm
 
 from ergorow_ros.analytics import StrokeSummary
@@ -24,6 +22,7 @@ from ergorow_ros.bag import BagMessage, BagReader, BagWriter
 from ergorow_ros.errors import BagError
 from ergorow_ros.model.params import SegmentParams
 from ergorow_ros.ros import convert
+from ergorow_ros.ros.feed import STREAMS, InputCounters, InputQueue
 from ergorow_ros.ros.outputs import alert_message, encode_results, stroke_message
 from ergorow_ros.ros.recording import INPUT_TOPICS, open_recording
 from ergorow_ros.stream.pipeline import Pipeline, PipelineConfig
@@ -85,53 +84,42 @@ def _chunks(messages: Iterator[BagMessage]) -> Iterator[list[BagMessage]]:
 
 
 class _Feeder:
-    """Decodes input messages and pushes them to the pipeline, grouped per topic and layout."""
+    """Decodes input messages into an :class:`InputQueue` and feeds it, as the node does."""
 
     def __init__(self, pipeline: Pipeline, namespace: str) -> None:
         self.pipeline = pipeline
         self.topics = {f'{namespace}/{t}': t for t in INPUT_TOPICS}
-        self.decode_errors = 0
+        self.queue = InputQueue()
+        self.counters = {stream: InputCounters() for stream in STREAMS}
         self.clock_offset_ns = 0
+        self._roles = {  # topic role -> (stream, queue attribute, decoder)
+            JOINT_STATES: ('joint_states', 'joint', convert.joint_state_fields),
+            HANDLE_WRENCH: ('handle', 'handle', convert.wrench_fields),
+            SEAT_WRENCH: ('seat', 'seat', convert.wrench_fields),
+            STRETCHER_WRENCH: ('stretcher', 'stretcher', convert.wrench6_fields)}
+
+    @property
+    def decode_errors(self) -> int:
+        """Input messages that could not be decoded."""
+        return sum(c.callback_errors for c in self.counters.values())
 
     def feed(self, chunk: list[BagMessage]) -> None:
-        joints: list[tuple[int, tuple[str, ...], np.ndarray]] = []
-        wrenches: dict[str, list[tuple[int, str, np.ndarray]]] = {
-            HANDLE_WRENCH: [], SEAT_WRENCH: [], STRETCHER_WRENCH: []}
+        """Decode the input messages of ``chunk`` and push them to the pipeline."""
         for msg in chunk:
             role = self.topics.get(msg.topic)
-            if role is None or (role != JOINT_STATES and role not in wrenches):
+            if role is None:
                 continue
+            stream, queue, fields = self._roles[role]
+            self.counters[stream].count(None)
             try:
-                decoded = convert.decode(msg.data, msg.msgtype)
-            except Exception:
-                self.decode_errors += 1
+                sample = fields(convert.decode(msg.data, msg.msgtype))
+            except Exception as err:
+                self.counters[stream].error(err)
                 continue
+            getattr(self.queue, queue).append(sample)
             if role == JOINT_STATES:
-                joints.append(convert.joint_state_fields(decoded))
-                self.clock_offset_ns = msg.log_time_ns - joints[-1][0]
-            elif role == STRETCHER_WRENCH:
-                t, frame, force = convert.wrench_fields(decoded)
-                wrenches[role].append((t, frame, np.r_[force, convert.wrench_torque(decoded)]))
-            else:
-                wrenches[role].append(convert.wrench_fields(decoded))
-        for names, group in itertools.groupby(joints, key=lambda j: (j[1], len(j[2]))):
-            rows = list(group)
-            stamps = np.array([r[0] for r in rows], dtype=np.int64)
-            if names[1] == len(names[0]):
-                self.pipeline.push_joint_states(stamps, names[0], np.stack([r[2] for r in rows]))
-            else:
-                for t, n, pos in rows:
-                    self.pipeline.push_joint_state(t, n, pos)
-        def stretcher(t: np.ndarray, frames: list[str], w: np.ndarray) -> None:
-            self.pipeline.push_stretcher(t, frames, w[:, :3], w[:, 3:])
-
-        for role, push in ((HANDLE_WRENCH, self.pipeline.push_handle),
-                           (SEAT_WRENCH, self.pipeline.push_seat),
-                           (STRETCHER_WRENCH, stretcher)):
-            rows = wrenches[role]
-            if rows:
-                push(np.array([r[0] for r in rows], dtype=np.int64), [r[1] for r in rows],
-                     np.stack([r[2] for r in rows]))
+                self.clock_offset_ns = msg.log_time_ns - sample[0]
+        self.queue.feed(self.pipeline, self.counters)
 
 
 def _write_outputs(writer: BagWriter, namespace: str, results: Results, report: StrokeReport,

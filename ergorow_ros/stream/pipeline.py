@@ -68,6 +68,9 @@ class PipelineConfig:
     representation : '3d' or '2d' (paper section 2, q6 = q8 = 0).
     formulations : which torques to compute ('paper' always; 'newton_euler' optional).
     frame_id : the frame wrench messages must be expressed in.
+    clock_jump_s : a sample older than the newest stamp of its stream by more than this
+        is a clock jump (a looped replay, a sensor clock reset): the pipeline resets and
+        starts over from it instead of rejecting everything after it as backwards.
     """
 
     filt: LocalPolyFilter = field(default_factory=lambda: LocalPolyFilter(0.20, 3, 0.06))
@@ -78,8 +81,12 @@ class PipelineConfig:
     representation: str = Representation.THREE_D.value
     formulations: tuple[str, ...] = (Formulation.PAPER.value, Formulation.NEWTON_EULER.value)
     frame_id: str = FRAME_ID
+    clock_jump_s: float = 2.0
 
     def __post_init__(self) -> None:
+        if not self.clock_jump_s > self.stall_timeout_s:
+            raise ParameterError('clock_jump_s', self.clock_jump_s,
+                                 f'must exceed stall_timeout_s = {self.stall_timeout_s}')
         check_representation(self.representation)
         known = {f.value for f in Formulation}
         bad = [f for f in self.formulations if f not in known]
@@ -138,13 +145,47 @@ class Pipeline:
         self._layouts: dict[tuple[str, ...], Layout | None] = {}
         self.rejected: dict[str, dict[str, int]] = {
             'joint_states': {}, 'handle': {}, 'seat': {}, 'stretcher': {}}
-        self.elbow_residual_rms = float('nan')
-        self.hip_residual_rms = float('nan')
+        self._newest_ns: dict[str, int] = {}
+        self.clock_jumps = 0
+        self._residual_sq = {'elbow': 0.0, 'hip': 0.0}
+        self._residual_n = {'elbow': 0, 'hip': 0}
 
     @property
     def lag_s(self) -> float:
         """Output lag in s: results for stamp t are ready once inputs reach t + lag_s."""
         return self._sync.lag_s
+
+    def _rms(self, key: str) -> float:
+        n = self._residual_n[key]
+        return float(np.sqrt(self._residual_sq[key] / n)) if n else float('nan')
+
+    @property
+    def elbow_residual_rms(self) -> float:
+        """RMS of measured minus implied elbow angle (rad) over every accepted sample."""
+        return self._rms('elbow')
+
+    @property
+    def hip_residual_rms(self) -> float:
+        """RMS of the measured seat-constraint residual (m) over every accepted sample."""
+        return self._rms('hip')
+
+    def reset(self) -> None:
+        """Forget every buffer and the stamp order (e.g. after a clock jump); keep counters."""
+        self._sync.reset()
+        self._stretcher.reset()
+        self._newest_ns = {}
+
+    def _watch_clock(self, stream: str, stamp_ns: np.ndarray) -> None:
+        """Reset on a jump back in time larger than ``clock_jump_s`` within one stream."""
+        if not len(stamp_ns):
+            return
+        oldest, newest = int(stamp_ns.min()), int(stamp_ns.max())
+        last = self._newest_ns.get(stream)
+        if last is not None and oldest < last - self.config.clock_jump_s * 1e9:
+            self.reset()
+            self.clock_jumps += 1
+            last = None
+        self._newest_ns[stream] = newest if last is None else max(last, newest)
 
     @property
     def stream_diagnostics(self) -> dict:
@@ -183,11 +224,11 @@ class Pipeline:
         conv = to_generalized(stamp_ns, position, layout, self.config.inputs, self.params)
         for reason, count in conv.rejected.items():
             self._reject('joint_states', reason, count)
-        finite = conv.elbow_residual[np.isfinite(conv.elbow_residual)]
-        if finite.size:
-            self.elbow_residual_rms = float(np.sqrt(np.mean(finite**2)))
-        if len(conv.hip_residual):
-            self.hip_residual_rms = float(np.sqrt(np.mean(conv.hip_residual**2)))
+        for key, values in (('elbow', conv.elbow_residual), ('hip', conv.hip_residual)):
+            finite = values[np.isfinite(values)]
+            self._residual_sq[key] += float(np.sum(finite**2))
+            self._residual_n[key] += int(finite.size)
+        self._watch_clock('joint_states', conv.stamp_ns)
         if len(conv.stamp_ns):
             self._sync.push_joint(conv.stamp_ns, conv.q)
 
@@ -202,6 +243,7 @@ class Pipeline:
         self._reject(stream, WrenchRejection.ZERO_STAMP.value,
                      int((good_frame & ~nonzero).sum()))
         keep = good_frame & nonzero
+        self._watch_clock(stream, stamp_ns[keep])
         return stamp_ns[keep], force[keep]
 
     def push_handle(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
@@ -280,6 +322,7 @@ class Pipeline:
             out[stream] = values
         out['joint_states']['elbow_residual_rms_rad'] = self.elbow_residual_rms
         out['joint_states']['hip_residual_rms_m'] = self.hip_residual_rms
+        out['joint_states']['clock_jumps'] = self.clock_jumps
         if self._stretcher.newest_ns is not None:
             values = self._stretcher.diagnostics.as_dict()
             for reason, count in self.rejected['stretcher'].items():
