@@ -275,7 +275,9 @@ def test_namespace_topics_and_recording(harness, tmp_path):
     n_out = len(ref)
     h.spin_until(lambda: len(h.got['kinematics/filtered']) == n_out, 'outputs under /erg1')
     n_stretcher = sum(e.stream == 'stretcher' for e in events)
-    assert h.node.pipeline.diagnostics()['stretcher']['accepted'] == n_stretcher
+    # the last stretcher samples may still wait in the node's queue for its next step
+    h.spin_until(lambda: h.node.pipeline.diagnostics().get('stretcher', {}).get('accepted')
+                 == n_stretcher, 'every stretcher sample accepted')
     h.close()  # closes the bag
     reader = BagReader(tmp_path / 'bag')
     assert not reader.problems
