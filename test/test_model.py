@@ -256,3 +256,15 @@ def test_fast_kernel_equals_appendix_route():
                 - external_term(q, f[:, 0], f[:, 1], f[:, 2])) @ A_INV.T
     np.testing.assert_allclose(paper_torques(q, qd, qdd, f[:, 0], f[:, 1], f[:, 2]), appendix,
                                rtol=1e-10, atol=1e-9)
+
+
+def test_missing_force_reaches_only_the_torques_that_depend_on_it():
+    """Equation (4): F_seat enters rows 2, 3 and the handle row 7 only."""
+    q, qd, qdd, f = random_states(5)
+    full = paper_torques(q, qd, qdd, f[:, 0], f[:, 1], f[:, 2])
+    no_seat = paper_torques(q, qd, qdd, np.nan, f[:, 1], f[:, 2])
+    assert np.isnan(no_seat[:, :3]).all()
+    np.testing.assert_allclose(no_seat[:, 3:], full[:, 3:])
+    no_handle = paper_torques(q, qd, qdd, f[:, 0], np.nan, f[:, 2])
+    assert np.isnan(no_handle[:, [0, 1, 2, 3, 4, 6]]).all()
+    np.testing.assert_allclose(no_handle[:, [5, 7]], full[:, [5, 7]])

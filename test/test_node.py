@@ -32,7 +32,7 @@ from ergorow_ros.errors import ParameterError
 from ergorow_ros.model.dynamics import TORQUE_NAMES
 from ergorow_ros.ros import convert
 from ergorow_ros.ros.node import ErgorowNode, run_node
-from ergorow_ros.ros.outputs import MOMENT_NAMES
+from ergorow_ros.ros.outputs import MOMENT_NAMES, published_rows
 from ergorow_ros.ros.parameters import SPEC_BY_NAME, SPECS, settings_from_values, validate
 from ergorow_ros.stream.strokes import StrokeTracker
 from ergorow_ros.topics import GENERALIZED_NAMES
@@ -137,7 +137,7 @@ def harness(context):
 
 
 def finite_rows(res):
-    return np.isfinite(res.torques).all(axis=1)
+    return published_rows(res)
 
 
 @pytest.mark.parametrize(('period_s', 'strokes'), [(0.02, 3), (0.0, 1)])

@@ -185,7 +185,9 @@ def test_stalled_force_stream_gives_flagged_rows_then_recovers(noisy):
     stalled = (res.flags & (SyncFlag.SEAT_STALLED | SyncFlag.SEAT_MISSING)) != 0
     assert stalled.any()
     assert np.all(np.isnan(res.seat_fz[stalled]))
-    assert np.all(np.isnan(res.torques[stalled]))
+    # the seat force enters rows 2 and 3 of equation (4): only T1..T3 are lost
+    assert np.all(np.isnan(res.torques[stalled][:, :3]))
+    assert np.isfinite(res.torques[stalled][:, 3:]).all()
     after = res.stamp_ns > t0 + 3.0e9
     assert np.isfinite(res.torques[after]).all()
     assert np.isfinite(res.q).all()
@@ -272,3 +274,26 @@ def test_explicit_reset_keeps_counters(noisy):
     pipe.push_joint_state(int(noisy.joint_stamp_ns[0]), noisy.joint_names,
                           noisy.joint_position[0])
     assert pipe.diagnostics()['joint_states']['accepted'] == accepted + 1
+
+
+def test_nan_elbow_angle_costs_only_the_residual(clean):
+    pos = clean.joint_position.copy()
+    elbow = list(clean.joint_names).index('elbow')
+    pos[50:60, elbow] = np.nan
+    pipe, res = run_batch(clean, position=pos)
+    _, ref = run_batch(clean)
+    np.testing.assert_array_equal(res.stamp_ns, ref.stamp_ns)
+    np.testing.assert_allclose(res.torques, ref.torques)
+    assert pipe.diagnostics()['joint_states']['rejected'] == 0
+
+
+def test_bad_force_shapes_raise_shape_errors():
+    from ergorow_ros.errors import ShapeError
+
+    pipe = Pipeline()
+    with pytest.raises(ShapeError, match=r'handle force must have shape \(1, 3\)'):
+        pipe.push_handle(1, 'ergometer', [0.0, -500.0])
+    with pytest.raises(ShapeError, match='seat force'):
+        pipe.push_seat(np.array([1, 2]), 'ergometer', np.zeros((2, 4)))
+    with pytest.raises(ShapeError, match='stretcher torque'):
+        pipe.push_stretcher(1, 'ergometer', np.zeros(3), np.zeros(2))

@@ -16,6 +16,7 @@ Shapes: ``q, qd, qdd`` are ``(..., 8)``, forces ``(...)``; everything broadcasts
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from enum import StrEnum
 
 import numpy as np
@@ -214,11 +215,28 @@ def paper_torques(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     T = np.empty((8, n))
     for lo in range(0, n, _BLOCK):
         sl = slice(lo, lo + _BLOCK)
-        rows = kernel.paper_rhs(*(a[:, sl] for a in states), *(f[sl] for f in forces), p)
-        T[:, sl] = A_INV @ np.stack(rows)
+        F = kernel.paper_rhs(*(a[:, sl] for a in states), *(f[sl] for f in forces), p)
+        _solve_a(F, T[:, sl])
     if rep is Representation.TWO_D:
         T[[5, 7]] = 0.0
     return T.T.reshape(*shape, 8)
+
+
+def _solve_a(F: Sequence[np.ndarray], T: np.ndarray) -> None:
+    """T = A^-1 F by back-substitution of equation (4), written into the rows of ``T``.
+
+    Equivalent to ``A_INV @ F`` but a NaN (a missing force) reaches only the torques that
+    depend on it: a NaN seat force (rows 2, 3) leaves T4..T8 intact, a NaN handle force
+    (row 7) leaves T6 and T8 intact.
+    """
+    T[7] = F[7]
+    T[6] = F[6]
+    T[5] = F[5] + T[7]
+    T[4] = F[4] + T[6]
+    T[3] = F[3] + T[4]
+    T[2] = F[2] + T[3]
+    T[1] = F[1] + T[2]
+    T[0] = F[0] + T[1]
 
 
 def forward_dynamics(q: np.ndarray, qd: np.ndarray, torques: np.ndarray,

@@ -164,7 +164,8 @@ def reconstruct(theta_ankle: np.ndarray, theta_knee: np.ndarray,
                 handle_y: np.ndarray, handle_z: np.ndarray, p: SegmentParams, *,
                 q5: np.ndarray | None = None, flare: np.ndarray | float = 0.0,
                 elbow_measured: np.ndarray | None = None,
-                tolerance: float = 1e-3, enforce_seat: bool = False) -> Reconstruction:
+                tolerance: float = 1e-3, domain_tolerance: float = 1e-3,
+                enforce_seat: bool = False) -> Reconstruction:
     """Reconstruct q1..q8 from anatomical angles and the handle (section 3.1).
 
     Parameters
@@ -176,8 +177,10 @@ def reconstruct(theta_ankle: np.ndarray, theta_knee: np.ndarray,
         closure) and ``flare`` is ignored.
     flare : elbow swivel out of the sagittal plane, rad (>= 0 puts the right elbow lateral).
     elbow_measured : (...) measured elbow angle, used only for ``elbow_residual``.
-    tolerance : slack, in m for the reach and in units of the argument for arccos, within
-        which values are clipped instead of flagged.
+    tolerance : slack of the reach in m, within which the hand is clipped onto the reachable
+        shell instead of flagged.
+    domain_tolerance : slack of the arccos argument of the q5 closure (dimensionless),
+        within which it is clipped instead of flagged.
     enforce_seat : project (q1, q2) on the seat constraint (:func:`project_seat_constraint`)
         and carry the change of q2 into q3, q4 (the measured relative angles are kept);
         ``hip_residual`` then reports the measured inconsistency before the projection.
@@ -220,7 +223,7 @@ def reconstruct(theta_ankle: np.ndarray, theta_knee: np.ndarray,
             cos_phi = (-l5 * np.cos(q5) - a * u[..., 2]) / denom
         cos_phi = np.where(np.abs(denom) > 1e-12, cos_phi,
                            np.where(rho > 1e-9, np.nan, 1.0))
-        bad = finite & ~reach_bad & ~(np.abs(cos_phi) <= 1.0 + tolerance)
+        bad = finite & ~reach_bad & ~(np.abs(cos_phi) <= 1.0 + domain_tolerance)
         flags[bad] |= ReconstructionFlag.DOMAIN
         phi = np.arccos(np.clip(np.nan_to_num(cos_phi, nan=1.0), -1.0, 1.0))
     else:

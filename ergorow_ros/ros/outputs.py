@@ -15,8 +15,9 @@ Output topics (relative names, so a namespace per ergometer works):
 
 Every header stamp is the stamp of the kinematic sample. Unused ``position``/``velocity``
 arrays are filled with NaN rather than left empty: rosbags 0.11.9 cannot deserialise the CDR
-that rclpy writes for an empty float64 sequence. Rows whose forces are missing (a stalled
-force stream) publish kinematics only.
+that rclpy writes for an empty float64 sequence. A row whose forces are missing (a stalled
+force stream) publishes the torques that do not depend on them and NaN for the others; a
+row without any finite torque publishes kinematics only.
 """
 
 from __future__ import annotations
@@ -57,9 +58,18 @@ _NAN8 = [float('nan')] * 8
 _NAN_MOMENTS = [float('nan')] * len(MOMENT_NAMES)
 
 
+def published_rows(results: Results) -> np.ndarray:
+    """Rows that get ``joint_torques``: those with at least one finite torque.
+
+    A stalled force stream makes only the torques that depend on it NaN (a seat stall:
+    T1..T3); the others are still published, the missing ones as NaN.
+    """
+    return np.isfinite(results.torques).any(axis=1)
+
+
 def encode_results(results: Results) -> Iterator[tuple[str, int, bytes]]:
     """Yield (topic, stamp_ns, CDR bytes) for every output message of ``results``."""
-    torques_ok = np.isfinite(results.torques).all(axis=1)
+    torques_ok = published_rows(results)
     has_moments = results.moments.shape[1] > 0
     for k in range(len(results)):
         t = int(results.stamp_ns[k])

@@ -165,9 +165,6 @@ def to_generalized(stamp_ns: np.ndarray, position: np.ndarray, layout: Layout,
             elbow_measured=col('elbow'), tolerance=cfg.reach_tolerance_m,
             enforce_seat=cfg.enforce_seat_constraint)
         q, residual, flags, hip = rec.q, rec.elbow_residual, rec.flags, rec.hip_residual
-        if 'elbow' in cols:
-            bad_elbow = ~np.isfinite(position[:, cols['elbow']])
-            flags = np.where(bad_elbow, flags | int(ReconstructionFlag.NONFINITE), flags)
     flags = np.where(zero, 0, flags)  # counted once, as zero stamps
     for reason, n in _reasons(flags).items():
         rejected[reason] = rejected.get(reason, 0) + n

@@ -21,7 +21,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from ergorow_ros.errors import ParameterError
+from ergorow_ros.errors import ParameterError, ShapeError
 from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
 from ergorow_ros.estimation.streaming import StreamEstimator
 from ergorow_ros.model.dynamics import Representation, check_representation, paper_torques
@@ -235,7 +235,11 @@ class Pipeline:
     def _screen_wrench(self, stream: str, stamp_ns: np.ndarray, frames: Sequence[str] | str,
                        force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         stamp_ns = np.atleast_1d(np.asarray(stamp_ns, dtype=np.int64))
-        force = np.asarray(force, dtype=float).reshape(len(stamp_ns), -1)
+        force = np.asarray(force, dtype=float)
+        width = 6 if stream == 'stretcher' else 3
+        if force.size != len(stamp_ns) * width:
+            raise ShapeError(f'{stream} force', f'({len(stamp_ns)}, {width})', force.shape)
+        force = force.reshape(len(stamp_ns), width)
         frames = np.broadcast_to(np.asarray(frames, dtype=object), stamp_ns.shape)
         good_frame = frames == self.config.frame_id
         self._reject(stream, WrenchRejection.FRAME.value, int((~good_frame).sum()))
@@ -272,7 +276,11 @@ class Pipeline:
         filtered like every other force and evaluated at the kinematic stamps.
         """
         n = len(np.atleast_1d(stamp_ns))
-        wrench = np.concatenate([np.reshape(force, (n, 3)), np.reshape(torque, (n, 3))], 1)
+        force, torque = np.asarray(force, dtype=float), np.asarray(torque, dtype=float)
+        for name, value in (('stretcher force', force), ('stretcher torque', torque)):
+            if value.size != 3 * n:
+                raise ShapeError(name, f'({n}, 3)', value.shape)
+        wrench = np.concatenate([force.reshape(n, 3), torque.reshape(n, 3)], 1)
         t, w = self._screen_wrench('stretcher', stamp_ns, frame_id, wrench)
         if len(t):
             self._stretcher.push(t, w)
