@@ -229,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 DELEGATED = {'replay': ('ergorow_ros.ros.replay', 'run_replay'),
              'node': ('ergorow_ros.ros.node', 'run_node'),
-             'report': ('ergorow_ros.analytics.report', 'run_report')}
+             'report': ('ergorow_ros.report.report', 'run_report')}
 """Subcommands with parsers of their own: they get every argument after their name."""
 
 

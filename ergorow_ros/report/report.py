@@ -28,7 +28,12 @@ import tempfile
 import numpy as np
 
 from ergorow_ros.analytics import Channels, PhaseProfile, StrokeSummary, phase_profile, summarise
-from ergorow_ros.analytics.report_figures import (
+from ergorow_ros.errors import ParameterError
+from ergorow_ros.model import hand_position, paper_params
+from ergorow_ros.model.newton_euler import NE_JOINTS
+from ergorow_ros.model.params import SegmentParams
+from ergorow_ros.model.reconstruction import anatomical_angles
+from ergorow_ros.report.figures import (
     COLORS,
     LINESTYLES,
     Curve,
@@ -36,11 +41,6 @@ from ergorow_ros.analytics.report_figures import (
     phase_figure,
     save_png,
 )
-from ergorow_ros.errors import ParameterError
-from ergorow_ros.model import hand_position, paper_params
-from ergorow_ros.model.newton_euler import NE_JOINTS
-from ergorow_ros.model.params import SegmentParams
-from ergorow_ros.model.reconstruction import anatomical_angles
 from ergorow_ros.ros.process import process_bag
 from ergorow_ros.stream.inputs import InputConfig
 from ergorow_ros.stream.pipeline import PipelineConfig
