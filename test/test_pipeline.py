@@ -297,3 +297,31 @@ def test_bad_force_shapes_raise_shape_errors():
         pipe.push_seat(np.array([1, 2]), 'ergometer', np.zeros((2, 4)))
     with pytest.raises(ShapeError, match='stretcher torque'):
         pipe.push_stretcher(1, 'ergometer', np.zeros(3), np.zeros(2))
+
+
+def test_clock_jump_inside_a_chunk_and_in_arrival_order(noisy):
+    """A loop boundary inside 0.3 s chunks (as offline), and message by message: one jump,
+    the second pass equal to the first."""
+    s = noisy
+    _, once = run_batch(s)
+    msgs, handle, seat = arrival_order(s)
+    looped = msgs + msgs
+    for chunk in (97, 1):               # messages per chunk: ~0.3 s of data, or one
+        pipe = Pipeline()
+        parts = []
+        for lo in range(0, len(looped), chunk):
+            part = looped[lo:lo + chunk]
+            for kind, push, values, names in (
+                    (0, pipe.push_joint_states, s.joint_position, s.joint_names),
+                    (1, pipe.push_handle, handle, 'ergometer'),
+                    (2, pipe.push_seat, seat, 'ergometer')):
+                rows = [(t, k) for t, kd, k in part if kd == kind]
+                if rows:
+                    push(np.array([t for t, _ in rows], dtype=np.int64), names,
+                         values[[k for _, k in rows]])
+            parts.append(pipe.pop())
+        parts.append(pipe.flush())
+        res = Results.concatenate(parts)
+        assert pipe.clock_jumps == 1, chunk
+        np.testing.assert_allclose(res.torques[-len(once):], once.torques, atol=1e-6,
+                                   err_msg=f'{chunk} messages per chunk')

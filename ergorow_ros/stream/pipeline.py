@@ -15,7 +15,7 @@ Every output row carries the stamp of the kinematic sample it describes.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -146,6 +146,8 @@ class Pipeline:
         self.rejected: dict[str, dict[str, int]] = {
             'joint_states': {}, 'handle': {}, 'seat': {}, 'stretcher': {}}
         self._newest_ns: dict[str, int] = {}
+        self._stale: int | None = None
+        self._jump_ns = round(self.config.clock_jump_s * 1e9)
         self.clock_jumps = 0
         self._residual_sq = {'elbow': 0.0, 'hip': 0.0}
         self._residual_n = {'elbow': 0, 'hip': 0}
@@ -174,18 +176,62 @@ class Pipeline:
         self._sync.reset()
         self._stretcher.reset()
         self._newest_ns = {}
+        self._stale = None
 
-    def _watch_clock(self, stream: str, stamp_ns: np.ndarray) -> None:
-        """Reset on a jump back in time larger than ``clock_jump_s`` within one stream."""
-        if not len(stamp_ns):
-            return
-        oldest, newest = int(stamp_ns.min()), int(stamp_ns.max())
-        last = self._newest_ns.get(stream)
-        if last is not None and oldest < last - self.config.clock_jump_s * 1e9:
+    def _push_epochs(self, stream: str, t: np.ndarray, x: np.ndarray,
+                     push: Callable[[np.ndarray, np.ndarray], None]) -> None:
+        """Push ``(t, x)`` of one stream, resetting at clock jumps (``clock_jump_s``).
+
+        A sample older than its stream's newest by more than ``clock_jump_s`` starts a new
+        epoch: the part of the chunk before it is pushed, the pipeline resets once, and the
+        rest follows. Samples of the old epoch that arrive after the reset (another stream's
+        last messages before the loop) are dropped as ``stale_after_clock_jump`` until the
+        new epoch is within ``2 clock_jump_s`` of where the old one ended.
+        """
+        jump = self._jump_ns
+        while len(t):
+            t, x = self._drop_stale(stream, t, x)
+            if not len(t):
+                return
+            last = self._newest_ns.get(stream, int(t[0]))
+            running = np.maximum.accumulate(np.r_[last, t[:-1]])
+            jumps = np.flatnonzero(t < running - jump)
+            k = int(jumps[0]) if len(jumps) else len(t)
+            if k:
+                push(t[:k], x[:k])
+                self._newest_ns[stream] = max(last, int(t[:k].max()))
+            if k == len(t):
+                return
+            old_end = max(self._newest_ns.values())
             self.reset()
             self.clock_jumps += 1
-            last = None
-        self._newest_ns[stream] = newest if last is None else max(last, newest)
+            self._stale = old_end
+            t, x = t[k:], x[k:]
+
+    def _drop_stale(self, stream: str, t: np.ndarray,
+                    x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Drop old-epoch samples that arrive after a clock-jump reset.
+
+        A sample is stale when it lies within ``clock_jump_s`` of where the old epoch ended (or
+        later) and more than ``clock_jump_s`` ahead of everything accepted since the reset.
+        Runs sample by sample only between a reset and the moment the new epoch passes the
+        old end.
+        """
+        if self._stale is None or not len(t):
+            return t, x
+        old_end, jump = self._stale, self._jump_ns
+        base = max(self._newest_ns.values(), default=None)
+        keep = np.ones(len(t), dtype=bool)
+        for k, tk in enumerate(t.tolist()):
+            if base is not None and tk > old_end - jump and tk > base + jump:
+                keep[k] = False
+                continue
+            base = tk if base is None else max(base, tk)
+            if base >= old_end:
+                self._stale = None
+                break
+        self._reject(stream, 'stale_after_clock_jump', int((~keep).sum()))
+        return t[keep], x[keep]
 
     @property
     def stream_diagnostics(self) -> dict:
@@ -228,9 +274,7 @@ class Pipeline:
             finite = values[np.isfinite(values)]
             self._residual_sq[key] += float(np.sum(finite**2))
             self._residual_n[key] += int(finite.size)
-        self._watch_clock('joint_states', conv.stamp_ns)
-        if len(conv.stamp_ns):
-            self._sync.push_joint(conv.stamp_ns, conv.q)
+        self._push_epochs('joint_states', conv.stamp_ns, conv.q, self._sync.push_joint)
 
     def _screen_wrench(self, stream: str, stamp_ns: np.ndarray, frames: Sequence[str] | str,
                        force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -247,22 +291,20 @@ class Pipeline:
         self._reject(stream, WrenchRejection.ZERO_STAMP.value,
                      int((good_frame & ~nonzero).sum()))
         keep = good_frame & nonzero
-        self._watch_clock(stream, stamp_ns[keep])
         return stamp_ns[keep], force[keep]
 
     def push_handle(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
                     force: np.ndarray) -> None:
         """Push handle wrench force(s) (x, y, z) in N: one sample or a chunk ``(n, 3)``."""
         t, f = self._screen_wrench('handle', stamp_ns, frame_id, force)
-        if len(t):
-            self._sync.push_handle(t, f[:, 1], f[:, 2])
+        self._push_epochs('handle', t, f,
+                          lambda t, f: self._sync.push_handle(t, f[:, 1], f[:, 2]))
 
     def push_seat(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
                   force: np.ndarray) -> None:
         """Push seat wrench force(s) (x, y, z) in N: one sample or a chunk ``(n, 3)``."""
         t, f = self._screen_wrench('seat', stamp_ns, frame_id, force)
-        if len(t):
-            self._sync.push_seat(t, f[:, 2])
+        self._push_epochs('seat', t, f, lambda t, f: self._sync.push_seat(t, f[:, 2]))
 
     def push_stretcher(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
                        force: np.ndarray, torque: np.ndarray) -> None:
@@ -282,8 +324,7 @@ class Pipeline:
                 raise ShapeError(name, f'({n}, 3)', value.shape)
         wrench = np.concatenate([force.reshape(n, 3), torque.reshape(n, 3)], 1)
         t, w = self._screen_wrench('stretcher', stamp_ns, frame_id, wrench)
-        if len(t):
-            self._stretcher.push(t, w)
+        self._push_epochs('stretcher', t, w, self._stretcher.push)
 
     def _stretcher_residual(self, out: SyncOutput, loads: object) -> np.ndarray:
         if self._stretcher.newest_ns is None or loads is None:
