@@ -177,3 +177,24 @@ def test_stretcher_topic_gives_residuals(tmp_path):
     assert ok.mean() > 0.8
     assert np.median(r[ok, 1]) == pytest.approx(60.0, abs=10.0)   # the measured surplus
     assert summary.diagnostics['stretcher']['accepted'] == len(tr.stamp_ns)
+
+
+def test_reprocessing_an_output_bag_replaces_its_outputs(processed, tmp_path):
+    again = process_bag(processed.bag, tmp_path / 'again', progress=False, rerun=False)
+    assert again.replaced > 0
+    reader = BagReader(again.bag)
+    counts = {name: t.message_count for name, t in reader.topics.items()}
+    assert counts['/joint_torques'] == len(again.results)
+    assert counts['/joint_states'] == processed.inputs['/joint_states']
+    assert counts['/diagnostics'] == 1
+
+
+def test_final_diagnostics_in_output_bag(processed):
+    with AnyReader([processed.bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+    assert len(msgs) == 1
+    status = {s.name: {kv.key: kv.value for kv in s.values} for s in msgs[0].status}
+    joint = status['ergorow process: joint_states']
+    assert int(joint['accepted']) == processed.inputs['/joint_states']
+    assert 'hip_residual_rms_m' in joint

@@ -23,7 +23,13 @@ from ergorow_ros.errors import BagError
 from ergorow_ros.model.params import SegmentParams
 from ergorow_ros.ros import convert
 from ergorow_ros.ros.feed import STREAMS, InputCounters, InputQueue
-from ergorow_ros.ros.outputs import alert_message, encode_results, stroke_message
+from ergorow_ros.ros.outputs import (
+    EVENT_TOPICS,
+    OUTPUT_TOPICS,
+    alert_message,
+    encode_results,
+    stroke_message,
+)
 from ergorow_ros.ros.recording import INPUT_TOPICS, open_recording
 from ergorow_ros.stream.pipeline import Pipeline, PipelineConfig
 from ergorow_ros.stream.results import Results
@@ -57,6 +63,8 @@ class ProcessSummary:
     diagnostics: dict = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     decode_errors: int = 0
+    replaced: int = 0
+    """Messages on output topics of an earlier run, dropped (they are recomputed)."""
     elapsed_s: float = 0.0
 
 
@@ -122,6 +130,21 @@ class _Feeder:
         self.queue.feed(self.pipeline, self.counters)
 
 
+def _diagnostics_message(stamp_ns: int, pipeline: Pipeline, feeder: _Feeder) -> bytes:
+    """One DiagnosticArray with the run's counters per input stream.
+
+    The node reports these once a second; the offline run once, at the end.
+    """
+    statuses = []
+    for stream, values in pipeline.diagnostics().items():
+        values = {**values, 'callback_error': feeder.counters[stream].callback_errors}
+        level = 'warn' if values['rejected'] or values['callback_error'] else 'ok'
+        statuses.append((f'ergorow process: {stream}', level,
+                         f'accepted {values["accepted"]}, rejected {values["rejected"]}',
+                         values))
+    return convert.encode(convert.diagnostic_array(stamp_ns, statuses))
+
+
 def _write_outputs(writer: BagWriter, namespace: str, results: Results, report: StrokeReport,
                    log_offset_ns: int, lag_ns: int) -> int:
     """Write one chunk's outputs, logged when the node would have published them."""
@@ -164,8 +187,10 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     feeder = _Feeder(pipeline, namespace)
     input_qos = {role: reader.topics[topic].qos for topic, role in feeder.topics.items()
                  if topic in reader.topics}
+    # outputs of an earlier run are replaced, not copied next to the new ones
+    replaced = {f'{namespace}/{t}' for t in (*OUTPUT_TOPICS, *EVENT_TOPICS)} | {DIAGNOSTICS}
     extra = {t: info.msgtype for t, info in reader.topics.items()
-             if t not in feeder.topics and t != DIAGNOSTICS}
+             if t not in feeder.topics and t not in replaced}
     writer = open_recording(out_dir / name, resolve=lambda t: f'{namespace}/{t}',
                             input_qos=input_qos)
     for topic, msgtype in extra.items():
@@ -179,6 +204,9 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     with writer:
         for chunk in _chunks(reader.messages()):
             for msg in chunk:
+                if msg.topic in replaced:
+                    summary.replaced += 1
+                    continue
                 writer.write(msg.topic, msg.data, msg.log_time_ns)
                 summary.inputs[msg.topic] = summary.inputs.get(msg.topic, 0) + 1
             feeder.feed(chunk)
@@ -193,8 +221,13 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                                           feeder.clock_offset_ns, lag_ns)
         summary.outputs += _write_outputs(writer, namespace, Results.empty(), tracker.close(),
                                           feeder.clock_offset_ns, lag_ns)
+        summary.results = Results.concatenate(parts)
+        if len(summary.results):
+            last = int(summary.results.stamp_ns[-1])
+            writer.write(DIAGNOSTICS, _diagnostics_message(last, pipeline, feeder),
+                         last + lag_ns + feeder.clock_offset_ns)
+            summary.outputs += 1
     bar.close()
-    summary.results = Results.concatenate(parts)
     summary.strokes = tracker.summaries
     summary.partial_strokes = len(tracker.partials)
     summary.alerts = sum(1 for a in tracker.alerts if a.kind == 'start')
