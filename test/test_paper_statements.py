@@ -154,7 +154,7 @@ def test_t5_t7_peak_near_the_paper_values(truth, bags, scenario):
         peak = np.abs(t.torques[:, j]).max()
         assert peak == pytest.approx(paper, rel=PEAK_TOL), f'T{j + 1} {scenario}: {peak:.1f}'
         # through the pipeline the stroke-mean peak stays within 3 % of the truth (noise is
-        # averaged over 4 strokes; the 0.12 s filter window barely rounds the 0.9 s bell)
+        # averaged over 4 strokes; the 0.15 s filter window barely rounds the 0.9 s bell)
         piped = np.abs(prof.mean[:, 2 + j]).max()
         assert piped == pytest.approx(peak, rel=0.03), f'T{j + 1} {scenario} pipeline'
 

@@ -7,7 +7,6 @@ subject scaling :func:`subject_params` / :func:`de_leva_params`.
 
 from ergorow_ros.model.dynamics import (
     A_INV,
-    SAGITTAL_DOFS,
     TORQUE_NAMES,
     A,
     Representation,
@@ -37,7 +36,6 @@ __all__ = [
     'A_INV',
     'JOINTS',
     'NE_JOINTS',
-    'SAGITTAL_DOFS',
     'TORQUE_NAMES',
     'A',
     'JointLoads',

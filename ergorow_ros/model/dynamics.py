@@ -60,9 +60,6 @@ TORQUE_NAMES: tuple[str, ...] = (
 _BLOCK = 4096
 """Samples per kernel call: keeps the temporaries of the fused kernel in cache."""
 
-SAGITTAL_DOFS = np.array([0, 1, 2, 3, 4, 6])
-"""Indices of q1..q5 and q7: the coordinates of the 2D (sagittal) representation."""
-
 
 class Representation(StrEnum):
     """Segment representation of the paper: full 3D arms or sagittal 2D (q6 = q8 = 0)."""

@@ -29,7 +29,6 @@ ANATOMICAL_ANGLES = 'angles/anatomical'
 FORCES = 'forces'
 TORQUES = 'torques/paper'
 MOMENTS = 'moments/newton_euler'
-EVENTS = 'events'
 EVENT_LOG = 'events/log'
 EVENT_MARKERS = 'events/markers'
 
