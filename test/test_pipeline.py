@@ -325,3 +325,14 @@ def test_clock_jump_inside_a_chunk_and_in_arrival_order(noisy):
         assert pipe.clock_jumps == 1, chunk
         np.testing.assert_allclose(res.torques[-len(once):], once.torques, atol=1e-6,
                                    err_msg=f'{chunk} messages per chunk')
+
+
+def test_duplicate_names_and_chunk_length_mismatch_are_counted_per_sample(clean):
+    pipe = Pipeline()
+    names = list(clean.joint_names)
+    pipe.push_joint_states(clean.joint_stamp_ns[:4], [*names[:-1], names[0]],
+                           clean.joint_position[:4])
+    pipe.push_joint_states(clean.joint_stamp_ns[:5], names, clean.joint_position[:3])
+    js = pipe.diagnostics()['joint_states']
+    assert js['rejected.duplicate_names'] == 4
+    assert js['rejected.length_mismatch'] == 5

@@ -69,11 +69,20 @@ class ProcessSummary:
 
 
 def find_namespace(topics: Iterable[str]) -> str:
-    """The namespace of the input topics in a bag ('' for the root), by their suffixes."""
-    for topic in topics:
-        if topic.endswith('/' + JOINT_STATES):
-            return topic[: -len(JOINT_STATES) - 1]
-    raise BagError('bag', f'has no {JOINT_STATES} topic (topics: {sorted(topics)})')
+    """The namespace of the input topics in a bag ('' for the root), by their suffixes.
+
+    Raises
+    ------
+    BagError
+        If no topic, or several namespaces, end in ``joint_states`` (one ergometer per bag).
+    """
+    found = sorted(t[: -len(JOINT_STATES) - 1] for t in topics
+                   if t.endswith('/' + JOINT_STATES) and not t.startswith('/truth'))
+    if len(found) != 1:
+        what = 'no' if not found else f'several ({found})'
+        raise BagError('bag', f'has {what} {JOINT_STATES} topics; process one ergometer per '
+                       f'bag (topics: {sorted(topics)})')
+    return found[0]
 
 
 def _chunks(messages: Iterator[BagMessage]) -> Iterator[list[BagMessage]]:

@@ -36,6 +36,7 @@ class InputRejection(StrEnum):
     """Reason codes for joint-state samples that never reach the estimator."""
 
     NAMES = 'unknown_names'
+    DUPLICATE_NAMES = 'duplicate_names'
     LENGTH = 'length_mismatch'
     NONFINITE = 'nonfinite'
     ZERO_STAMP = 'zero_stamp'

@@ -142,7 +142,7 @@ class Pipeline:
         sync = self.config.sync_config()
         self._sync = Synchroniser(8, sync)
         self._stretcher = StreamEstimator(sync.filt, 6, sync.seat_gaps, sync.max_buffer_s)
-        self._layouts: dict[tuple[str, ...], Layout | None] = {}
+        self._layouts: dict[tuple[str, ...], Layout | InputRejection] = {}
         self.rejected: dict[str, dict[str, int]] = {
             'joint_states': {}, 'handle': {}, 'seat': {}, 'stretcher': {}}
         self._newest_ns: dict[str, int] = {}
@@ -243,10 +243,17 @@ class Pipeline:
             bucket = self.rejected[stream]
             bucket[reason] = bucket.get(reason, 0) + count
 
-    def _layout(self, names: Sequence[str]) -> Layout | None:
+    def _layout(self, names: Sequence[str]) -> Layout | InputRejection:
+        """The column layout of ``names``, or why none fits (cached per tuple of names)."""
         key = tuple(names)
         if key not in self._layouts:
-            self._layouts[key] = resolve_layout(key, self.config.inputs.name_map)
+            name_map = self.config.inputs.name_map
+            canonical = [name_map.get(n, n) for n in key]
+            if len(set(canonical)) != len(canonical):
+                self._layouts[key] = InputRejection.DUPLICATE_NAMES
+            else:
+                self._layouts[key] = (resolve_layout(key, name_map)
+                                      or InputRejection.NAMES)
         return self._layouts[key]
 
     def push_joint_state(self, stamp_ns: int, names: Sequence[str],
@@ -259,13 +266,13 @@ class Pipeline:
                           position: np.ndarray) -> None:
         """Push a chunk of joint states sharing one name layout, shape ``(n, len(names))``."""
         position = np.asarray(position, dtype=float)
-        n = position.shape[0] if position.ndim == 2 else 1
+        n = len(np.atleast_1d(stamp_ns))
         layout = self._layout(names)
-        if position.ndim != 2 or position.shape[1] != len(names):
+        if position.ndim != 2 or position.shape != (n, len(names)):
             self._reject('joint_states', InputRejection.LENGTH.value, n)
             return
-        if layout is None:
-            self._reject('joint_states', InputRejection.NAMES.value, n)
+        if isinstance(layout, InputRejection):
+            self._reject('joint_states', layout.value, n)
             return
         conv = to_generalized(stamp_ns, position, layout, self.config.inputs, self.params)
         for reason, count in conv.rejected.items():
