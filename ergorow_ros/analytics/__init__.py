@@ -29,18 +29,17 @@ from ergorow_ros.analytics.phase import (
     phase_profile,
     phase_times,
 )
-from ergorow_ros.analytics.strokes import (
+from ergorow_ros.analytics.stroke_config import StrokeConfig
+from ergorow_ros.analytics.stroke_events import (
     EventKind,
     PartialReason,
     PartialStroke,
     Phase,
     Stroke,
-    StrokeConfig,
-    StrokeDetector,
     StrokeEvent,
     StrokeUpdate,
-    detect_strokes,
 )
+from ergorow_ros.analytics.strokes import StrokeDetector, detect_strokes
 
 __all__ = [
     'PAPER_DRIVE_SHARE',

@@ -38,7 +38,7 @@ import numpy as np
 
 from ergorow_ros.analytics._interp import interp_rows, window
 from ergorow_ros.analytics.phase import PAPER_DRIVE_SHARE, phase_of
-from ergorow_ros.analytics.strokes import Stroke
+from ergorow_ros.analytics.stroke_events import Stroke
 from ergorow_ros.errors import ParameterError, ShapeError
 
 

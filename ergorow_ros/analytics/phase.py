@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ergorow_ros.analytics._interp import interp_rows
-from ergorow_ros.analytics.strokes import Stroke
+from ergorow_ros.analytics.stroke_events import Stroke
 from ergorow_ros.errors import ParameterError, ShapeError
 
 PAPER_DRIVE_SHARE = 0.4

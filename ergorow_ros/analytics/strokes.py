@@ -47,13 +47,21 @@ position, add the differentiator's fixed lag of ``(velocity_window - 1) / 2`` sa
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field, fields
-from enum import StrEnum
 import itertools
 
 import numpy as np
 
 from ergorow_ros.analytics.differentiator import HandleDifferentiator
+from ergorow_ros.analytics.stroke_config import StrokeConfig
+from ergorow_ros.analytics.stroke_events import (
+    EventKind,
+    PartialReason,
+    PartialStroke,
+    Phase,
+    Stroke,
+    StrokeEvent,
+    StrokeUpdate,
+)
 from ergorow_ros.errors import ParameterError, ShapeError
 
 _NEVER = np.iinfo(np.int64).min // 4
@@ -61,181 +69,6 @@ _NEVER = np.iinfo(np.int64).min // 4
 
 _BLOCK = 4096
 """Samples scanned at once: bounds the cost of each phase search on long recordings."""
-
-
-class EventKind(StrEnum):
-    """Kind of a :class:`StrokeEvent` (compares equal to the strings 'catch' and 'finish')."""
-
-    CATCH = 'catch'
-    FINISH = 'finish'
-
-
-class PartialReason(StrEnum):
-    """Why a started stroke was not counted."""
-
-    SHORT_DRIVE_TIME = 'short_drive_time'
-    SHORT_DRIVE_LENGTH = 'short_drive_length'
-    SHORT_RECOVERY_TIME = 'short_recovery_time'
-    STALLED = 'stalled'
-    DATA_GAP = 'data_gap'
-    END_OF_DATA = 'end_of_data'
-
-
-class Phase(StrEnum):
-    """State of the detector."""
-
-    SEEK = 'seek'
-    """No stroke in progress: waiting for a catch."""
-    DRIVE = 'drive'
-    RECOVERY = 'recovery'
-
-
-@dataclass(frozen=True)
-class StrokeConfig:
-    """Thresholds of the stroke detector (SI units; the defaults suit 16-40 spm).
-
-    Attributes
-    ----------
-    hysteresis_m : handle travel away from a running extreme that confirms a turn, m.
-    move_speed_mps : speed that counts as movement (turn confirmation, stall), m/s.
-    turn_speed_mps : speed below which the handle is turning or at rest, m/s (above the
-        velocity noise, below ``move_speed_mps``); see the module notes.
-    min_drive_length_m : absolute minimum drive length of a counted stroke, m.
-    min_drive_fraction : minimum drive length relative to the median of the last
-        ``length_history`` drives (counted or not, so the reference follows a real change
-        of stroke length after a few strokes), in [0, 1).
-    length_history : number of previous drives in that median.
-    min_drive_s, min_recovery_s : minimum phase durations of a counted stroke, s.
-    finish_hold_s : the drive ends when no sample moved backward at ``move_speed_mps``
-        for this long, s.
-    stall_timeout_s : a recovery without movement for this long is abandoned, s.
-    max_gap_s : a stamp step longer than this abandons the stroke in progress, s.
-    velocity_window : samples of the centred fit when the velocity is derived (odd).
-    velocity_max_step_s : longest stamp step inside that fit, s.
-
-    """
-
-    hysteresis_m: float = 0.03
-    move_speed_mps: float = 0.25
-    turn_speed_mps: float = 0.05
-    min_drive_length_m: float = 0.3
-    min_drive_fraction: float = 0.6
-    length_history: int = 5
-    min_drive_s: float = 0.3
-    min_recovery_s: float = 0.3
-    finish_hold_s: float = 0.3
-    stall_timeout_s: float = 3.0
-    max_gap_s: float = 0.5
-    velocity_window: int = 11
-    velocity_max_step_s: float = 0.1
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == 'min_drive_fraction':
-                if not 0.0 <= value < 1.0:
-                    raise ParameterError(f.name, value, 'must be in [0, 1)')
-            elif f.name in ('length_history', 'velocity_window'):
-                if not isinstance(value, int) or value < 1:
-                    raise ParameterError(f.name, value, 'must be an integer >= 1')
-            elif not np.isfinite(value) or value <= 0:
-                raise ParameterError(f.name, value, 'must be a finite number > 0')
-        if self.turn_speed_mps >= self.move_speed_mps:
-            raise ParameterError('turn_speed_mps', self.turn_speed_mps,
-                                 f'must be < move_speed_mps = {self.move_speed_mps}')
-        if self.velocity_window < 3 or self.velocity_window % 2 == 0:
-            raise ParameterError('velocity_window', self.velocity_window,
-                                 'must be an odd integer >= 3')
-
-
-@dataclass(frozen=True)
-class StrokeEvent:
-    """A catch or a finish.
-
-    Attributes
-    ----------
-    stamp_ns : time of the event (interpolated velocity zero crossing), ns.
-    kind : 'catch' or 'finish'.
-    stroke_index : index of the stroke it belongs to; every catch opens a new index, so
-        partial strokes use indices too.
-    position_m : handle displacement y7 at the event, m.
-    detected_ns : stamp of the newest sample when the event was confirmed, ns; the
-        detection delay is ``detected_ns - stamp_ns``.
-
-    """
-
-    stamp_ns: int
-    kind: EventKind
-    stroke_index: int
-    position_m: float
-    detected_ns: int
-
-
-@dataclass(frozen=True)
-class Stroke:
-    """A complete, counted stroke: catch, finish and the next catch.
-
-    Attributes
-    ----------
-    index : stroke index (that of its catch event).
-    catch_ns, finish_ns, end_ns : catch, finish and next catch, ns.
-    catch_m, finish_m : handle displacement y7 at the catch and at the finish, m.
-    detected_ns : when the stroke was known to be complete (next catch confirmed), ns.
-
-    """
-
-    index: int
-    catch_ns: int
-    finish_ns: int
-    end_ns: int
-    catch_m: float
-    finish_m: float
-    detected_ns: int
-
-    @property
-    def drive_length_m(self) -> float:
-        """Handle travel from catch to finish, m."""
-        return self.catch_m - self.finish_m
-
-
-@dataclass(frozen=True)
-class PartialStroke:
-    """A started stroke that was not counted.
-
-    Attributes
-    ----------
-    index : stroke index (that of its catch event).
-    reason : why it was discarded.
-    catch_ns : its catch, ns.
-    finish_ns : its finish (or the rejected finish candidate), ns; None if the drive never
-        ended.
-    end_ns : last stamp that belongs to it (last movement for a stall, the last sample
-        before a gap or of the data, the next catch for a short recovery), ns.
-    detected_ns : stamp of the newest sample when it was discarded, ns.
-
-    """
-
-    index: int
-    reason: PartialReason
-    catch_ns: int
-    finish_ns: int | None
-    end_ns: int
-    detected_ns: int
-
-
-@dataclass
-class StrokeUpdate:
-    """What one :meth:`StrokeDetector.push` produced, each list in time order."""
-
-    events: list[StrokeEvent] = field(default_factory=list)
-    strokes: list[Stroke] = field(default_factory=list)
-    partials: list[PartialStroke] = field(default_factory=list)
-
-    def extend(self, other: StrokeUpdate) -> None:
-        """Append the contents of ``other``."""
-        self.events.extend(other.events)
-        self.strokes.extend(other.strokes)
-        self.partials.extend(other.partials)
 
 
 def _first(mask: np.ndarray) -> int:
