@@ -44,7 +44,8 @@ class StrokeEvent:
 
     Attributes
     ----------
-    stamp_ns : time of the event (interpolated velocity zero crossing), ns.
+    stamp_ns : time of the event, ns: where the handle speed reaches zero, extrapolated from
+        the turn and move speed crossings (see :mod:`ergorow_ros.analytics.strokes`).
     kind : 'catch' or 'finish'.
     stroke_index : index of the stroke it belongs to; every catch opens a new index, so
         partial strokes use indices too.
