@@ -27,6 +27,7 @@ from ergorow_ros.estimation.streaming import StreamEstimator
 from ergorow_ros.model.dynamics import Representation, check_representation, paper_torques
 from ergorow_ros.model.newton_euler import joint_loads, stretcher_residual
 from ergorow_ros.model.params import SegmentParams, paper_params
+from ergorow_ros.stream.clock import ClockJumps
 from ergorow_ros.stream.inputs import (
     InputConfig,
     InputRejection,
@@ -145,9 +146,7 @@ class Pipeline:
         self._layouts: dict[tuple[str, ...], Layout | InputRejection] = {}
         self.rejected: dict[str, dict[str, int]] = {
             'joint_states': {}, 'handle': {}, 'seat': {}, 'stretcher': {}}
-        self._newest_ns: dict[str, int] = {}
-        self._stale: int | None = None
-        self._jump_ns = round(self.config.clock_jump_s * 1e9)
+        self._clock = ClockJumps(self.config.clock_jump_s)
         self.clock_jumps = 0
         self._residual_sq = {'elbow': 0.0, 'hip': 0.0}
         self._residual_n = {'elbow': 0, 'hip': 0}
@@ -175,63 +174,19 @@ class Pipeline:
         """Forget every buffer and the stamp order (e.g. after a clock jump); keep counters."""
         self._sync.reset()
         self._stretcher.reset()
-        self._newest_ns = {}
-        self._stale = None
+        self._clock.reset()
 
     def _push_epochs(self, stream: str, t: np.ndarray, x: np.ndarray,
                      push: Callable[[np.ndarray, np.ndarray], None]) -> None:
-        """Push ``(t, x)`` of one stream, resetting at clock jumps (``clock_jump_s``).
-
-        A sample older than its stream's newest by more than ``clock_jump_s`` starts a new
-        epoch: the part of the chunk before it is pushed, the pipeline resets once, and the
-        rest follows. Samples of the old epoch that arrive after the reset (another stream's
-        last messages before the loop) are dropped as ``stale_after_clock_jump`` until the
-        new epoch is within ``2 clock_jump_s`` of where the old one ended.
-        """
-        jump = self._jump_ns
-        while len(t):
-            t, x = self._drop_stale(stream, t, x)
-            if not len(t):
-                return
-            last = self._newest_ns.get(stream, int(t[0]))
-            running = np.maximum.accumulate(np.r_[last, t[:-1]])
-            jumps = np.flatnonzero(t < running - jump)
-            k = int(jumps[0]) if len(jumps) else len(t)
-            if k:
-                push(t[:k], x[:k])
-                self._newest_ns[stream] = max(last, int(t[:k].max()))
-            if k == len(t):
-                return
-            old_end = max(self._newest_ns.values())
-            self.reset()
-            self.clock_jumps += 1
-            self._stale = old_end
-            t, x = t[k:], x[k:]
-
-    def _drop_stale(self, stream: str, t: np.ndarray,
-                    x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Drop old-epoch samples that arrive after a clock-jump reset.
-
-        A sample is stale when it lies within ``clock_jump_s`` of where the old epoch ended (or
-        later) and more than ``clock_jump_s`` ahead of everything accepted since the reset.
-        Runs sample by sample only between a reset and the moment the new epoch passes the
-        old end.
-        """
-        if self._stale is None or not len(t):
-            return t, x
-        old_end, jump = self._stale, self._jump_ns
-        base = max(self._newest_ns.values(), default=None)
-        keep = np.ones(len(t), dtype=bool)
-        for k, tk in enumerate(t.tolist()):
-            if base is not None and tk > old_end - jump and tk > base + jump:
-                keep[k] = False
-                continue
-            base = tk if base is None else max(base, tk)
-            if base >= old_end:
-                self._stale = None
-                break
-        self._reject(stream, 'stale_after_clock_jump', int((~keep).sum()))
-        return t[keep], x[keep]
+        """Push ``(t, x)`` of one stream, resetting at clock jumps (:mod:`.clock`)."""
+        for index, reset_first, stale in self._clock.split(stream, t):
+            self._reject(stream, 'stale_after_clock_jump', stale)
+            if reset_first:
+                self._sync.reset()
+                self._stretcher.reset()
+                self.clock_jumps += 1
+            if len(index):
+                push(t[index], x[index])
 
     @property
     def stream_diagnostics(self) -> dict:
