@@ -16,9 +16,8 @@ the paper torques of the same joints (docs/newton_euler.md, docs/paper_vs_newton
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 import csv
-from dataclasses import dataclass
 import html
 from pathlib import Path
 import re
@@ -27,258 +26,20 @@ import tempfile
 
 import numpy as np
 
-from ergorow_ros.analytics import Channels, PhaseProfile, StrokeSummary, phase_profile, summarise
 from ergorow_ros.errors import ParameterError
-from ergorow_ros.model import hand_position, paper_params
-from ergorow_ros.model.newton_euler import NE_JOINTS
-from ergorow_ros.model.params import SegmentParams
-from ergorow_ros.model.reconstruction import anatomical_angles
+from ergorow_ros.model import paper_params
+from ergorow_ros.report.catalogue import (
+    BagProfile,
+    FigureEntry,
+    bag_profile,
+    paper_figures,
+)
 from ergorow_ros.report.figures import (
-    COLORS,
-    LINESTYLES,
-    Curve,
-    Panel,
-    phase_figure,
     save_png,
 )
 from ergorow_ros.ros.process import process_bag
 from ergorow_ros.stream.inputs import InputConfig
 from ergorow_ros.stream.pipeline import PipelineConfig
-from ergorow_ros.stream.results import Results
-from ergorow_ros.stream.strokes import handle_motion
-from ergorow_ros.synth import SCENARIO_HEIGHTS
-
-ANGLE_KEYS = ('ankle', 'knee', 'lumbosacral', 'thoracolumbar', 'elbow')
-NE_KEYS = ('NE_ankle', 'NE_knee', 'NE_hip', 'NE_lumbar', 'NE_shoulder', 'NE_elbow')
-PAPER_FOR_NE = ('T1', 'T2', 'T3', 'T4', 'T5', 'T7')
-"""Paper torques of the joints of :data:`NE_KEYS`, in the same order."""
-JOINT_TITLES = ('ankle', 'knee', 'hip = lumbo-sacral', 'lumbar = thoraco-lumbar',
-                'shoulder (both arms)', 'elbow (both arms)')
-TORQUE_LABELS = {'T1': 'T1 ankle', 'T2': 'T2 knee', 'T3': 'T3 lower torso',
-                 'T4': 'T4 lumbar', 'T5': 'T5 shoulder', 'T6': 'T6 shoulder z',
-                 'T7': 'T7 elbow', 'T8': 'T8 elbow z'}
-HEIGHT_MATCH_M = 0.02
-"""A bag whose mean handle height is this close to a scenario's h is labelled as it."""
-PAPER_T6_BOUND_NM = 0.013
-PAPER_T8_BOUND_NM = 0.1
-"""Scales of the paper's Fig. 10: (a) T6 < 0.013 N m, (b) T8 < 0.1 N m."""
-
-
-def stroke_signals(results: Results, params: SegmentParams) -> tuple[tuple[str, ...],
-                                                                     np.ndarray]:
-    """Per-sample signals of the figures: names and an (N, K) array (deg, m, N, N m).
-
-    Anatomical angles of Fig. 4-5 and q5..q8 in degrees, the hand position y7, z7 (m) from
-    the forward kinematics of the filtered q, the forces, T1..T8 and, when the results hold
-    them, the Newton-Euler x-moments at ankle, knee, hip, lumbar, shoulder and elbow, the
-    two arms summed (so that they compare with T5 and T7).
-    """
-    ang = anatomical_angles(results.q, params)
-    columns = [np.degrees(ang[k]) for k in ANGLE_KEYS]
-    hand = hand_position(results.q, params)
-    columns += [hand[:, 1], hand[:, 2]]
-    columns += list(np.degrees(results.q[:, 4:8]).T)
-    columns += [results.seat_fz, results.handle_fy, results.handle_fz]
-    columns += list(results.torques.T)
-    names = [*ANGLE_KEYS, 'y7', 'z7', 'q5', 'q6', 'q7', 'q8', 'F_seat', 'F7y', 'F7z',
-             *(f'T{k}' for k in range(1, 9))]
-    if results.moments.shape[1] == len(NE_JOINTS):
-        mx = results.moments[:, :, 0]
-        j = {n: i for i, n in enumerate(NE_JOINTS)}
-        columns += [mx[:, j['ankle']], mx[:, j['knee']], mx[:, j['hip']], mx[:, j['lumbar']],
-                    mx[:, j['shoulder_right']] + mx[:, j['shoulder_left']],
-                    mx[:, j['elbow_right']] + mx[:, j['elbow_left']]]
-        names += NE_KEYS
-    return tuple(names), np.stack(columns, axis=1)
-
-
-@dataclass(frozen=True)
-class BagProfile:
-    """One bag's signals averaged over its complete strokes.
-
-    Attributes
-    ----------
-    label : legend and file-name label.
-    path : the bag.
-    strokes : per-stroke metrics of the complete strokes.
-    names : signal names, one per column of ``profile``.
-    profile : phase profile of the (N, K) signals of :func:`stroke_signals`.
-
-    """
-
-    label: str
-    path: Path
-    strokes: tuple[StrokeSummary, ...]
-    names: tuple[str, ...]
-    profile: PhaseProfile
-
-    def mean(self, name: str) -> np.ndarray:
-        """Mean curve of signal ``name`` over the strokes."""
-        return self.profile.mean[:, self.names.index(name)]
-
-    def std(self, name: str) -> np.ndarray:
-        """Standard deviation of signal ``name`` over the strokes."""
-        return self.profile.std[:, self.names.index(name)]
-
-    @property
-    def legend(self) -> str:
-        """Legend text: the label and the number of strokes averaged."""
-        return f'{self.label} (n={len(self.strokes)})'
-
-
-def bag_profile(label: str, path: Path, results: Results, strokes: Sequence[StrokeSummary],
-                params: SegmentParams) -> BagProfile:
-    """Average :func:`stroke_signals` over ``strokes`` (catch, finish, next catch stamps).
-
-    The per-stroke metrics are recomputed with :func:`~ergorow_ros.analytics.summarise` on
-    the same stroke limits, with the torques and moments as load channels named
-    ``T1``..``T8`` and ``NE_ankle``..``NE_elbow`` (unambiguous in ``summary.csv``).
-    """
-    names, values = stroke_signals(results, params)
-    load = [i for i, n in enumerate(names) if n.startswith(('T', 'NE_'))]
-    y7, vy7 = handle_motion(results, params)
-    metrics = summarise(results.stamp_ns, strokes, y7, results.handle_fy, vy7,
-                        loads=Channels(tuple(names[i] for i in load), values[:, load]))
-    return BagProfile(label, Path(path), tuple(metrics), names,
-                      phase_profile(results.stamp_ns, values, strokes))
-
-
-@dataclass(frozen=True)
-class FigureEntry:
-    """A written figure: file name, the paper figure it follows, caption and a plain note."""
-
-    file: str
-    paper: str
-    caption: str
-    note: str
-
-
-def _per_bag(bags: Sequence[BagProfile], name: str) -> tuple[Curve, ...]:
-    return tuple(Curve(b.legend, b.mean(name), b.std(name), COLORS[i % len(COLORS)])
-                 for i, b in enumerate(bags))
-
-
-def _per_channel(bags: Sequence[BagProfile], names: Sequence[str],
-                 labels: Sequence[str]) -> tuple[Curve, ...]:
-    several = len(bags) > 1
-    return tuple(
-        Curve(f'{label} - {b.label}' if several else label, b.mean(n), b.std(n),
-              COLORS[k % len(COLORS)], LINESTYLES[i % len(LINESTYLES)])
-        for i, b in enumerate(bags) for k, (n, label) in enumerate(zip(names, labels,
-                                                                        strict=True)))
-
-
-def _title(text: str, bags: Sequence[BagProfile]) -> str:
-    return (f'{text}\nmean ± 1 SD over complete strokes: '
-            f'{", ".join(b.legend for b in bags)}')
-
-
-def _torque_figure(h: float) -> str:
-    """The paper's torque figure for a handle height ``h`` (m): 11 for A, 12 for B."""
-    for figure, cycle in (('Fig. 11', 'A'), ('Fig. 12', 'B')):
-        if abs(h - SCENARIO_HEIGHTS[cycle]) <= HEIGHT_MATCH_M:
-            return f'{figure} ({cycle}-cycle, h = {SCENARIO_HEIGHTS[cycle]:.2f} m)'
-    return f'Figs. 11-12 (h = {h:.2f} m)'
-
-
-def paper_figures(bags: Sequence[BagProfile]) -> list[tuple[FigureEntry, Callable]]:
-    """The figures of the report: entries and zero-argument figure factories."""
-    phase = bags[0].profile.phase_pct
-    out: list[tuple[FigureEntry, Callable]] = []
-
-    def add(file: str, paper: str, caption: str, note: str, panels: Sequence[Panel],
-            title: str, ncols: int | None = None, subset: Sequence[BagProfile] = bags) -> None:
-        out.append((FigureEntry(file, paper, caption, note),
-                    lambda: phase_figure(phase, panels, _title(title, subset), ncols)))
-
-    add('fig04_angles.png', 'Fig. 4',
-        'Lower-limb and trunk angles: (a) ankle and knee, (b) lumbo-sacral and thoraco-lumbar.',
-        'The legs open from the catch to about 30 % while the trunk swings back; both return '
-        'during the recovery.',
-        [Panel('(a) lower limbs', 'angle (deg)',
-               _per_channel(bags, ('ankle', 'knee'), ('θ ankle', 'θ knee'))),
-         Panel('(b) trunk', 'angle (deg)',
-               _per_channel(bags, ('lumbosacral', 'thoracolumbar'),
-                            ('θ lumbo-sacral', 'θ thoraco-lumbar')))],
-        'Fig. 4 - joint angles')
-    add('fig05_elbow.png', 'Fig. 5', 'Elbow angle (180 deg = straight arm).',
-        'The arms stay straight over the first half of the drive, bend until the finish and '
-        'straighten early in the recovery. Near 180 deg the angle is very sensitive to '
-        'millimetres of noise in the shoulder-hand distance, hence the dip below 180.',
-        [Panel('elbow angle', 'θ elbow (deg)', _per_bag(bags, 'elbow'))],
-        'Fig. 5 - elbow angle')
-    add('fig06_handle_y7.png', 'Fig. 6',
-        'Antero-posterior handle displacement y7 (positive ahead of the stretcher).',
-        'The handle is furthest forward at the catch (y7(0) is 0.20 m for h = 0.17 m and '
-        '0.33 m for h = 0.30 m in the paper) and nearest the body at the finish.',
-        [Panel('handle displacement', 'y7 (m)', _per_bag(bags, 'y7'))],
-        'Fig. 6 - handle displacement y7')
-    add('fig07_arm_coordinates.png', 'Fig. 7',
-        'Spherical coordinates of the arms: q5, q6 (upper arm) and q7, q8 (forearm).',
-        'Polar angles are measured from the downward vertical; the azimuths q6, q8 are zero '
-        'while the arms stay in the sagittal plane (planar arms: zero throughout).',
-        [Panel(f'({"abcd"[i]}) {n}', f'{n} (deg)', _per_bag(bags, n))
-         for i, n in enumerate(('q5', 'q6', 'q7', 'q8'))],
-        'Fig. 7 - arm coordinates', ncols=2)
-    add('fig08_seat_force.png', 'Fig. 8', 'Vertical seat force F_seat on the rower.',
-        'A bell that peaks when legs and trunk are extended, around the finish.',
-        [Panel('seat force', 'F_seat (N)', _per_bag(bags, 'F_seat'))],
-        'Fig. 8 - seat force')
-    add('fig09_handle_forces.png', 'Fig. 9',
-        'Handle forces: (a) antero-posterior F7y, (b) vertical F7z.',
-        'Negative values mean the rower pulls towards the body (F7y) or downwards (F7z); the '
-        'pull peaks in the first half of the drive, the recovery keeps the recoil tension.',
-        [Panel('(a) antero-posterior', 'F7y (N)', _per_bag(bags, 'F7y')),
-         Panel('(b) vertical', 'F7z (N)', _per_bag(bags, 'F7z'))],
-        'Fig. 9 - handle forces', ncols=2)
-    add('fig10_t6_t8.png', 'Fig. 10',
-        'Out-of-plane torques: (a) T6 shoulder (z), (b) T8 elbow (z), with the paper\'s '
-        'scales (|T6| < 0.013 N m, |T8| < 0.1 N m) as dotted lines.',
-        'Both are zero when the arms move in the sagittal plane; a flare of the elbows makes '
-        'them non-zero (see docs/report.md for how large).',
-        [Panel('(a) shoulder, z', 'T6 (N m)', _per_bag(bags, 'T6'),
-               ((PAPER_T6_BOUND_NM, 'paper scale ±0.013'), (-PAPER_T6_BOUND_NM, '_nolegend_'))),
-         Panel('(b) elbow, z', 'T8 (N m)', _per_bag(bags, 'T8'),
-               ((PAPER_T8_BOUND_NM, 'paper scale ±0.1'), (-PAPER_T8_BOUND_NM, '_nolegend_')))],
-        'Fig. 10 - T6 and T8', ncols=2)
-    for b in bags:
-        paper = _torque_figure(float(np.mean(b.mean('z7'))))
-        add(f'fig11_12_torques_{b.label}.png', paper,
-            f'Paper torques of {b.label}: (a) T1-T3 (ankle, knee, lower torso), '
-            '(b) T4, T5, T7 (lumbar, shoulder, elbow), x components.',
-            'T4, T5 and T7 peak with the handle force at about h |F7y| (the handle height '
-            'times the pull): the paper adds the handle force\'s moment about the ankle into '
-            'all of them. T3 also carries the seat force\'s moment about the ankle.',
-            [Panel('(a) lower extremity', 'torque (N m)',
-                   _per_channel([b], ('T1', 'T2', 'T3'),
-                                [TORQUE_LABELS[k] for k in ('T1', 'T2', 'T3')])),
-             Panel('(b) upper body', 'torque (N m)',
-                   _per_channel([b], ('T4', 'T5', 'T7'),
-                                [TORQUE_LABELS[k] for k in ('T4', 'T5', 'T7')]))],
-            f'{paper} - paper torques, {b.label}', ncols=2, subset=[b])
-    add('fig13_torques_overlay.png', 'Fig. 13',
-        'The six x torques T1-T5, T7, one panel per joint, the bags overlaid.',
-        'The paper shows each cycle\'s six torques together; overlaying the cycles joint by '
-        'joint shows where a higher handle (B) raises the loads: mostly T4, T5, T7 at the '
-        'force peak.',
-        [Panel(TORQUE_LABELS[k], f'{k} (N m)', _per_bag(bags, k)) for k in PAPER_FOR_NE],
-        'Fig. 13 - paper torques T1-T5, T7', ncols=3)
-    for b in bags:
-        if NE_KEYS[0] not in b.names:
-            continue
-        add(f'ne_vs_paper_{b.label}.png', 'beyond the paper (Newton-Euler)',
-            f'{b.label}: Newton-Euler net joint moments (x components, shoulder and elbow '
-            'summed over both arms) beside the paper torques of the same joints.',
-            'The paper\'s T are generalised forces in which the handle force acts about the '
-            'ankle; the Newton-Euler moments apply it at the hands. They differ most at the '
-            'hip, lumbar spine, shoulder and elbow (docs/paper_vs_newton_euler.md).',
-            [Panel(title, 'moment (N m)',
-                   (Curve(f'paper {t}', b.mean(t), b.std(t), COLORS[0]),
-                    Curve('Newton-Euler M_x', b.mean(n), b.std(n), COLORS[1], '--')))
-             for title, t, n in zip(JOINT_TITLES, PAPER_FOR_NE, NE_KEYS, strict=True)],
-            f'Paper torques vs Newton-Euler moments, {b.label}', ncols=3, subset=[b])
-    return out
-
 
 SUMMARY_FIELDS = ('bag', 'stroke', 'catch_ns', 'finish_ns', 'end_ns', 'rate_spm', 'drive_s',
                   'recovery_s', 'ratio', 'drive_length_m', 'peak_force_n', 'mean_force_n',
