@@ -40,6 +40,20 @@ def _sphere(s_p: np.ndarray, c_p: np.ndarray, s_a: np.ndarray, c_a: np.ndarray,
     return u_p, u_a, acc
 
 
+def sincos(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (sin q, cos q) from the half-angle tangent t = tan(q / 2).
+
+    sin q = 2t / (1 + t^2), cos q = (1 - t^2) / (1 + t^2). numpy's float64 tan is
+    vectorised on this machine while sin and cos are not: one tan and seven arithmetic
+    passes take a sixth of the time of a sin and a cos (docs/benchmarks.md). Accurate to a
+    few ulp in absolute terms over the whole real line (tested against np.sin, np.cos).
+    """
+    t = np.tan(0.5 * q)
+    t2 = t * t
+    inv = 1.0 / (1.0 + t2)
+    return 2.0 * t * inv, (1.0 - t2) * inv
+
+
 def paper_rhs(q: Sequence[np.ndarray], qd: Sequence[np.ndarray], qdd: Sequence[np.ndarray],
               seat_fz: np.ndarray, handle_fy: np.ndarray, handle_fz: np.ndarray,
               p: SegmentParams) -> list[np.ndarray]:
@@ -55,11 +69,11 @@ def paper_rhs(q: Sequence[np.ndarray], qd: Sequence[np.ndarray], qdd: Sequence[n
     r1, r2, r3, r4, r5, r6 = p.r
     l1, l2, l3, l4, l5, l6 = p.l
     g = p.g
-    s = [np.sin(a) for a in q]
-    c = [np.cos(a) for a in q]
+    s, c = sincos(np.asarray(q))
+    qd2 = [v * v for v in qd[:4]]
     # planar link directions e_k = (c_k, s_k) in (y, z): acceleration of e_k
-    ey = [-s[k] * qdd[k] - c[k] * qd[k] * qd[k] for k in range(4)]
-    ez = [c[k] * qdd[k] - s[k] * qd[k] * qd[k] for k in range(4)]
+    ey = [-(s[k] * qdd[k] + c[k] * qd2[k]) for k in range(4)]
+    ez = [c[k] * qdd[k] - s[k] * qd2[k] for k in range(4)]
     u5p, u5a, acc5 = _sphere(s[4], c[4], s[5], c[5], qd[4], qd[5], qdd[4], qdd[5])
     u7p, u7a, acc7 = _sphere(s[6], c[6], s[7], c[7], qd[6], qd[7], qdd[6], qdd[7])
     # accelerations of the CoMs (eq. 2 differentiated twice); z includes +g (d'Alembert)
@@ -88,11 +102,11 @@ def paper_rhs(q: Sequence[np.ndarray], qd: Sequence[np.ndarray], qdd: Sequence[n
     lever4 = (m4 * r4 * a4[0] + l4 * beyond4[1], m4 * r4 * a4[1] + l4 * beyond4[2])
     I1, I2, I3, I4, I5, I6, I7, I8 = p.inertia
     return [
-        -s[0] * lever1[0] + c[0] * lever1[1] - l1 * s[0] * beyond2_y + I1 * qdd[0],
+        c[0] * lever1[1] - s[0] * (lever1[0] + l1 * beyond2_y) + I1 * qdd[0],
         m2 * r2 * (s[1] * a2[0] - c[1] * a2[1]) + l2 * s[1] * beyond2_y + I2 * qdd[1]
         + d * seat_fz,
-        -s[2] * lever3[0] + c[2] * lever3[1] + I3 * qdd[2] - d * seat_fz,
-        -s[3] * lever4[0] + c[3] * lever4[1] + I4 * qdd[3],
+        c[2] * lever3[1] - s[2] * lever3[0] + I3 * qdd[2] - d * seat_fz,
+        c[3] * lever4[1] - s[3] * lever4[0] + I4 * qdd[3],
         u5p[0] * arm[0] + u5p[1] * arm[1] + u5p[2] * arm[2] + I5 * qdd[4],
         u5a[0] * arm[0] + u5a[1] * arm[1] + I6 * qdd[5],
         m6 * r6 * (u7p[0] * a6[0] + u7p[1] * a6[1] + u7p[2] * a6[2]) + I7 * qdd[6]
