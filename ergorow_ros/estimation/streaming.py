@@ -10,7 +10,7 @@ same window samples.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -20,19 +20,17 @@ from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
 from ergorow_ros.estimation.diagnostics import StreamDiagnostics
 from ergorow_ros.estimation.localpoly import as_stamps, fit_windows
 from ergorow_ros.estimation.screening import NO_STAMP, ScreenState, screen
+from ergorow_ros.rows import RowTable
 
 
 @dataclass(frozen=True)
-class Estimates:
+class Estimates(RowTable):
     """Estimates at ``n`` stamps: ``stamp_ns`` (n,) int64; ``x``, ``xd``, ``xdd`` (n, C)."""
 
     stamp_ns: np.ndarray
     x: np.ndarray
     xd: np.ndarray
     xdd: np.ndarray
-
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
 
     @classmethod
     def empty(cls, n_channels: int) -> Estimates:
@@ -43,15 +41,7 @@ class Estimates:
     @classmethod
     def concatenate(cls, parts: list[Estimates], n_channels: int) -> Estimates:
         """Join estimates in time order."""
-        parts = [p for p in parts if len(p)]
-        if not parts:
-            return cls.empty(n_channels)
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
-                      for f in fields(cls)})
-
-    def take(self, index: np.ndarray | slice) -> Estimates:
-        """Rows ``index`` of every field."""
-        return Estimates(self.stamp_ns[index], self.x[index], self.xd[index], self.xdd[index])
+        return cls.join(parts, cls.empty(n_channels))
 
 
 def as_samples(t_ns: ArrayLike, x: ArrayLike) -> tuple[np.ndarray, np.ndarray]:

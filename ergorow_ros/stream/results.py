@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ergorow_ros.rows import RowTable
+
 
 @dataclass(frozen=True)
-class Results:
+class Results(RowTable):
     """Pipeline output for ``N`` kinematic samples, time on axis 0.
 
     Every row describes the kinematic sample stamped ``stamp_ns`` (ns since the epoch of the
@@ -40,9 +42,6 @@ class Results:
     flags: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
     stretcher_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
-
     @classmethod
     def empty(cls) -> Results:
         """Return a result with no rows."""
@@ -54,8 +53,4 @@ class Results:
     @classmethod
     def concatenate(cls, parts: list[Results]) -> Results:
         """Join results in time order (rows of ``parts`` are appended)."""
-        parts = [p for p in parts if len(p)]
-        if not parts:
-            return cls.empty()
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
-                      for f in fields(cls)})
+        return cls.join(parts, cls.empty())

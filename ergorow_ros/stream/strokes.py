@@ -84,8 +84,7 @@ class StrokeTracker:
         joined = Results.concatenate(self._buffer)
         if len(joined):
             keep = joined.stamp_ns >= joined.stamp_ns[-1] - self._history_ns
-            joined = Results(**{k: v[keep] if v.shape[:1] == keep.shape else v
-                                for k, v in vars(joined).items()})
+            joined = joined.take(keep)
         self._buffer = [joined]
         return joined
 

@@ -18,7 +18,7 @@ across streams does not matter as long as no stream trails the joint stream by m
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from enum import IntFlag
 
 import numpy as np
@@ -28,6 +28,7 @@ from ergorow_ros.errors import ParameterError, ShapeError
 from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
 from ergorow_ros.estimation.diagnostics import StreamDiagnostics
 from ergorow_ros.estimation.streaming import Estimates, OwnStampEstimator, StreamEstimator
+from ergorow_ros.rows import RowTable
 
 
 class SyncFlag(IntFlag):
@@ -83,7 +84,7 @@ class SyncConfig:
 
 
 @dataclass(frozen=True)
-class SyncOutput:
+class SyncOutput(RowTable):
     """Synchronised rows, time on axis 0.
 
     Attributes
@@ -105,9 +106,6 @@ class SyncOutput:
     handle_fz: np.ndarray
     flags: np.ndarray
 
-    def __len__(self) -> int:
-        return int(self.stamp_ns.shape[0])
-
     @classmethod
     def empty(cls, n_channels: int) -> SyncOutput:
         """Return an output with no rows."""
@@ -118,11 +116,7 @@ class SyncOutput:
     @classmethod
     def concatenate(cls, parts: list[SyncOutput], n_channels: int) -> SyncOutput:
         """Join outputs in time order."""
-        parts = [p for p in parts if len(p)]
-        if not parts:
-            return cls.empty(n_channels)
-        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in parts])
-                      for f in fields(cls)})
+        return cls.join(parts, cls.empty(n_channels))
 
 
 class Synchroniser:
