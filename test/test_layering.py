@@ -26,14 +26,15 @@ ALLOWED = {
     'viz': {*CORE},
     'offline': {*CORE, 'bag', 'msgs', 'viz'},
     'report': {*CORE, 'offline'},
+    'lab': {*CORE, 'bag', 'msgs', 'offline'},
     'ros': {*CORE, 'bag', 'msgs', 'viz', 'offline', 'report'},
-    'cli': {*CORE, 'bag', 'msgs', 'viz', 'offline', 'report', 'ros'},
+    'cli': {*CORE, 'bag', 'msgs', 'viz', 'offline', 'report', 'lab', 'ros'},
 }
 """Layer -> the layers of the package it may import (besides itself and the package root,
 ``ergorow_ros.__version__``), the table of docs/layout.md."""
 
 MESSAGES = {'builtin_interfaces', 'diagnostic_msgs', 'geometry_msgs', 'rosgraph_msgs',
-            'sensor_msgs', 'std_msgs'}
+            'sensor_msgs', 'std_msgs', 'visualization_msgs'}
 NUMERIC = {'numpy', 'scipy', 'yaml'}
 LIBRARIES = {
     **dict.fromkeys(CORE, NUMERIC),
@@ -42,6 +43,7 @@ LIBRARIES = {
     'viz': {'numpy', 'rerun', 'rerun_bindings', 'pyarrow'},
     'offline': {'numpy', 'tqdm'},
     'report': {'numpy', 'matplotlib', 'PIL'},
+    'lab': {'numpy', 'yaml', 'ezc3d', 'ament_index_python'},
     'ros': {'numpy', 'rclpy', 'rcl_interfaces', *MESSAGES},
     'cli': set(),
 }

@@ -3,11 +3,18 @@
 A fixed-lag local-polynomial (Savitzky-Golay style) fit on timestamps, offline (centred,
 ``lag_s = window_s / 2``) or online (``0 <= lag_s < window_s / 2``), as a batch function
 (:func:`estimate`) and as streaming estimators with explicit state; robust screening of bad
-samples and gap resets; the zero-lag Butterworth reference (:mod:`.reference`); and the
+samples and gap resets; the zero-lag Butterworth reference (:mod:`.reference`); the
 handle velocity of the stroke detector, the same fit on centred windows of a fixed number of
-samples (:mod:`.handle_velocity`).
+samples (:mod:`.handle_velocity`); and :class:`AdaptiveFilter`, which chooses a window per
+channel from the data (:mod:`.adaptive`, :mod:`.bandwidth`, :mod:`.kernels`).
 """
 
+from ergorow_ros.estimation.adaptive import (
+    AdaptiveFilter,
+    BandwidthTracker,
+    BandwidthUpdate,
+    ChannelBandwidth,
+)
 from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
 from ergorow_ros.estimation.diagnostics import StreamDiagnostics
 from ergorow_ros.estimation.handle_velocity import (
@@ -27,6 +34,10 @@ from ergorow_ros.estimation.screening import Rejection, Screened, ScreenState, s
 from ergorow_ros.estimation.streaming import Estimates, OwnStampEstimator, StreamEstimator
 
 __all__ = [
+    'AdaptiveFilter',
+    'BandwidthTracker',
+    'BandwidthUpdate',
+    'ChannelBandwidth',
     'Estimates',
     'GapPolicy',
     'HandleDifferentiator',

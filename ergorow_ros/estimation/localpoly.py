@@ -15,6 +15,8 @@ matrix in :math:`\tau` (no normal equations: :math:`|\tau| \le 2`, so ``V`` is w
 conditioned for the small orders used here). The estimate exists only when the window lies
 inside one gap-free segment (the segment's first sample is at or before ``a`` and it has a
 sample at or after ``b``) and holds at least ``order + 1`` samples; otherwise it is NaN.
+With a weighted kernel (``LocalPolyFilter.kernel``) the fit solves the weighted normal
+equations instead (:mod:`~ergorow_ros.estimation.kernels`).
 
 One fit, two window rules: :func:`fit_windows` places time windows (the pipeline's
 estimator), :func:`fit_centred` centres a fixed number of samples on each sample (the handle
@@ -30,6 +32,7 @@ from numpy.typing import ArrayLike
 
 from ergorow_ros.errors import ParameterError, ShapeError
 from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
+from ergorow_ros.estimation.kernels import kernel_weights
 from ergorow_ros.estimation.screening import NO_STAMP, ScreenState, screen
 
 _BLOCK_ELEMENTS = 1 << 18
@@ -98,8 +101,10 @@ def fit_windows(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarray,
     todo = np.flatnonzero(ok)
     if todo.size == 0:
         return out[0], out[1], out[2]
+    h_ns = filt.window_ns / 2
     out[:, todo] = _polyfit(t_ns, x, lo[todo], (hi - lo)[todo], t_eval_ns[todo],
-                            np.full(todo.size, filt.window_ns / 2), p)
+                            np.full(todo.size, h_ns), p, filt.kernel,
+                            h_ns / (filt.window_ns - filt.lag_ns))
     return out[0], out[1], out[2]
 
 
@@ -146,12 +151,15 @@ def fit_centred(t_ns: np.ndarray, x: np.ndarray, window: int, order: int,
 
 
 def _polyfit(t_ns: np.ndarray, x: np.ndarray, lo: np.ndarray, count: np.ndarray,
-             t_eval_ns: np.ndarray, h_ns: np.ndarray, order: int) -> np.ndarray:
+             t_eval_ns: np.ndarray, h_ns: np.ndarray, order: int, kernel: str = 'uniform',
+             to_kernel: float = 1.0) -> np.ndarray:
     """The least-squares polynomial of every window and its derivatives at its stamp.
 
     Window ``i`` is the samples ``lo[i] .. lo[i] + count[i] - 1`` (``count[i] > order``),
     evaluated at ``t_eval_ns[i]`` in the scaled time ``tau = (t - t_eval_ns[i]) / h_ns[i]``
-    (module notes). Windows are fitted in blocks, each padded to its longest window.
+    (module notes). Windows are fitted in blocks, each padded to its longest window. A
+    weighted ``kernel`` is evaluated at ``tau * to_kernel`` (its half-width is the window's
+    reach from the evaluation stamp).
 
     Returns
     -------
@@ -161,6 +169,9 @@ def _polyfit(t_ns: np.ndarray, x: np.ndarray, lo: np.ndarray, count: np.ndarray,
     out = np.empty((3, lo.shape[0], x.shape[1]))
     if lo.shape[0] == 0:
         return out
+    if kernel != 'uniform':
+        return _polyfit_weighted(t_ns, x, lo, count, t_eval_ns, h_ns, order, kernel,
+                                 to_kernel)
     if lo.shape[0] <= _CACHED_WINDOWS or _HIT_RATE[0] > 0.5:
         return _polyfit_cached(t_ns, x, lo, count, t_eval_ns, h_ns, order)
     per_block = max(1, _BLOCK_ELEMENTS // (int(count.max()) * (order + 1)))
@@ -240,6 +251,105 @@ def _polyfit_cached(t_ns: np.ndarray, x: np.ndarray, lo: np.ndarray, count: np.n
     for i, g in enumerate(found):
         out[:, i] = (g @ x[lo[i]:lo[i] + g.shape[1]]) * scale[:, i]
     return out
+
+
+def _polyfit_weighted(t_ns: np.ndarray, x: np.ndarray, lo: np.ndarray, count: np.ndarray,
+                      t_eval_ns: np.ndarray, h_ns: np.ndarray, order: int, kernel: str,
+                      to_kernel: float) -> np.ndarray:
+    """:func:`_polyfit` with a weighted kernel: the normal equations of each block."""
+    out = np.empty((3, lo.shape[0], x.shape[1]))
+    per_block = max(1, _BLOCK_ELEMENTS // (int(count.max()) * (order + 1)))
+    rows = np.arange(lo.shape[0])
+    for block in np.array_split(rows, -(-rows.size // per_block)):
+        n = count[block]
+        j = np.arange(int(n.max()))
+        mask = j < n[:, None]
+        idx = np.where(mask, lo[block][:, None] + j, lo[block][:, None])
+        h = h_ns[block]
+        tau = np.where(mask, (t_ns[idx] - t_eval_ns[block][:, None]) / h[:, None], 0.0)
+        out[:, block] = _weighted_block(tau, mask, x[idx], to_kernel, order,
+                                        kernel) * _scale(h)
+    return out
+
+
+def _weighted_block(tau: np.ndarray, mask: np.ndarray, xw: np.ndarray, to_kernel: float,
+                    p: int, kernel: str) -> np.ndarray:
+    """(3, b, C) unscaled coefficients c0, c1, c2 of the weighted fits of one block.
+
+    The normal equations :math:`(V^T K V) c = V^T K x` with ``V`` in the scaled time
+    ``tau`` (|tau| <= 2 and ``p <= 5``: well conditioned, and a weighted fit is smooth in
+    its data); the powers of tau by repeated multiplication (``tau ** k`` costs a ``pow``
+    per element).
+    """
+    weight = kernel_weights(tau * to_kernel, kernel) * mask
+    V = np.empty((*tau.shape, p + 1))
+    V[..., 0] = 1.0
+    for k in range(1, p + 1):
+        V[..., k] = V[..., k - 1] * tau
+    VtK = np.swapaxes(V * weight[..., None], -1, -2)               # (b, p + 1, m)
+    coef = np.linalg.solve(VtK @ V, VtK @ xw)                      # (b, p + 1, C)
+    return np.moveaxis(coef[:, :3], 1, 0)
+
+
+def fit_windows_each(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarray,
+                     t_eval_ns: np.ndarray, window_ns: np.ndarray, lag_ns: np.ndarray,
+                     order: int, kernel: str, floor_ns: int = NO_STAMP
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Weighted fits like :func:`fit_windows`, each evaluation stamp with its own window.
+
+    ``window_ns`` and ``lag_ns`` are (M,) int64, one window and look-ahead per stamp;
+    ``kernel`` is a weighted kernel (the normal-equation path of weighted fits). One call
+    serves every window an adaptive estimator uses, so its cost per call does not grow with
+    the number of windows. Problems are blocked by their sample count (sorted), so narrow
+    and wide windows are not padded to one width.
+    """
+    n_eval, n_ch = t_eval_ns.shape[0], x.shape[1]
+    out = np.full((3, n_eval, n_ch), np.nan)
+    n = t_ns.shape[0]
+    if n == 0 or n_eval == 0:
+        return out[0], out[1], out[2]
+    p = order
+    a = t_eval_ns + (lag_ns - window_ns)
+    b = t_eval_ns + lag_ns
+    lo = np.searchsorted(t_ns, a, side='left')
+    hi = np.searchsorted(t_ns, b, side='right')
+    first_after = np.searchsorted(t_ns, b, side='left')
+    covered = first_after < n
+    start = segment_start_ns[np.minimum(first_after, n - 1)]
+    ok = covered & (start <= a) & (a >= floor_ns) & (hi - lo >= p + 1)
+    todo = np.flatnonzero(ok)
+    if todo.size == 0:
+        return out[0], out[1], out[2]
+    count = hi - lo
+    todo = todo[np.argsort(count[todo], kind='stable')]
+    h_ns = window_ns / 2
+    h_s = h_ns * 1e-9
+    to_kernel = h_ns / (window_ns - lag_ns)
+    scale = np.stack([np.ones(n_eval), 1.0 / h_s, 2.0 / h_s**2])      # (3, M)
+    i = 0
+    while i < todo.size:
+        width = int(count[todo[min(i + 63, todo.size - 1)]])         # widest of the next 64
+        per_block = max(1, _BLOCK_ELEMENTS // (width * (p + 1)))
+        block = todo[i:i + per_block]
+        block = block[count[block] <= width]
+        if block.size == 0:                                          # the sort keeps it > 0
+            block = todo[i:i + 1]
+            width = int(count[block[0]])
+        i += block.size
+        j = np.arange(width)
+        mask = j < count[block][:, None]
+        idx = np.where(mask, lo[block][:, None] + j, lo[block][:, None])
+        tau = np.where(mask, (t_ns[idx] - t_eval_ns[block][:, None]) / h_ns[block][:, None],
+                       0.0)
+        weight = kernel_weights(tau * to_kernel[block][:, None], kernel) * mask
+        V = np.empty((*tau.shape, p + 1))
+        V[..., 0] = 1.0
+        for k in range(1, p + 1):
+            V[..., k] = V[..., k - 1] * tau
+        VtK = np.swapaxes(V * weight[..., None], -1, -2)
+        coef = np.linalg.solve(VtK @ V, VtK @ x[idx])                # (b, p + 1, C)
+        out[:, block] = np.moveaxis(coef[:, :3], 1, 0) * scale[:, block][..., None]
+    return out[0], out[1], out[2]
 
 
 def estimate(t_ns: ArrayLike, x: ArrayLike, t_eval_ns: ArrayLike,

@@ -15,27 +15,41 @@ Every output row carries the stamp of the kinematic sample it describes.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
 
 from ergorow_ros.errors import ParameterError, ShapeError
+from ergorow_ros.estimation.adaptive import (
+    AdaptiveFilter,
+    BandwidthUpdate,
+    ChannelBandwidth,
+    snapshot,
+)
 from ergorow_ros.estimation.config import GapPolicy, LocalPolyFilter
 from ergorow_ros.estimation.streaming import StreamEstimator
-from ergorow_ros.model.dynamics import Representation, check_representation, paper_torques
+from ergorow_ros.model.dynamics import (
+    A_INV,
+    Representation,
+    check_representation,
+    inertia_matrix,
+    paper_torques,
+)
+from ergorow_ros.model.kinematics import hand_position
 from ergorow_ros.model.newton_euler import JointLoads, joint_loads, stretcher_residual
 from ergorow_ros.model.params import SegmentParams, paper_params
-from ergorow_ros.stream.clock import ClockJumps
+from ergorow_ros.stream import plausibility as plaus
+from ergorow_ros.stream.clock import CUTOVER, ClockJumps, Push, Reject
 from ergorow_ros.stream.inputs import (
     InputConfig,
     InputRejection,
-    Layout,
     handle_force_to_topic,
-    resolve_layout,
     to_generalized,
 )
+from ergorow_ros.stream.layouts import SWITCH, Accept, LayoutCache, LayoutGate, layout_key
+from ergorow_ros.stream.plausibility import PlausibilityLimits
 from ergorow_ros.stream.results import Results
 from ergorow_ros.stream.sync import (
     SYNC_STREAMS,
@@ -73,7 +87,9 @@ class PipelineConfig:
     Attributes
     ----------
     filt : the one local-polynomial filter of kinematics and forces (window, order, lag);
-        default a 0.20 s cubic with a 60 ms lag (selection in docs/benchmarks.md).
+        default a 0.20 s cubic with a 60 ms lag (selection in docs/benchmarks.md). An
+        :class:`~ergorow_ros.estimation.adaptive.AdaptiveFilter` instead chooses a window
+        per channel from the data (:meth:`adaptive`, :meth:`adaptive_offline`).
     gap_factor : a pause longer than this many nominal periods resets a stream.
     stall_timeout_s : a force stream none of whose samples arrived for this long (s of
         arrival time) has stopped: rows waiting for it go out without it (stalled).
@@ -85,12 +101,17 @@ class PipelineConfig:
     formulations : which torques to compute, :class:`Formulation` members or their values
         ('paper' always; 'newton_euler' optional).
     frame_id : the frame wrench messages must be expressed in.
-    clock_jump_s : a sample older than the newest stamp of its stream by more than this
-        is a clock jump (a looped replay, a sensor clock reset): the pipeline resets and
-        starts over from it instead of rejecting everything after it as backwards.
+    clock_jump_s : a sample older than the newest stamp of its stream by more than this,
+        or newer than every stream by more than this, is a candidate clock jump (a looped
+        replay, a sensor clock reset) or a stamp outlier (:mod:`.clock`).
+    confirm_samples : samples that confirm a clock jump or a joint-state layout switch
+        (:mod:`.clock`, :mod:`.layouts`); fewer are outliers, rejected alone (>= 2).
+    plausibility : :class:`~ergorow_ros.stream.plausibility.PlausibilityLimits` of the
+        inputs and the result rows, or None to check nothing.
     """
 
-    filt: LocalPolyFilter = field(default_factory=lambda: LocalPolyFilter(0.20, 3, 0.06))
+    filt: LocalPolyFilter | AdaptiveFilter = field(
+        default_factory=lambda: LocalPolyFilter(0.20, 3, 0.06))
     gap_factor: float = 3.0
     stall_timeout_s: float = 2.0
     max_buffer_s: float = 10.0
@@ -99,8 +120,11 @@ class PipelineConfig:
     formulations: tuple[Formulation, ...] = (Formulation.PAPER, Formulation.NEWTON_EULER)
     frame_id: str = FRAME_ID
     clock_jump_s: float = 2.0
+    confirm_samples: int = 3
+    plausibility: PlausibilityLimits | None = field(default_factory=PlausibilityLimits)
 
     def __post_init__(self) -> None:
+        LayoutGate(self.confirm_samples)  # validates it
         object.__setattr__(self, 'representation', check_representation(self.representation))
         known = {f.value for f in Formulation}
         bad = [f for f in self.formulations if f not in known]
@@ -118,11 +142,42 @@ class PipelineConfig:
         """
         return cls(**{'filt': LocalPolyFilter(0.15, 3, None), **overrides})
 
+    @classmethod
+    def adaptive(cls, **overrides: object) -> PipelineConfig:
+        """Live adaptive setting: per-channel windows, 60 ms lag (docs/benchmarks.md)."""
+        return cls(**{'filt': AdaptiveFilter(groups=(ARM_GROUP,)), **overrides})
+
+    @classmethod
+    def adaptive_offline(cls, **overrides: object) -> PipelineConfig:
+        """Zero-phase adaptive setting for recorded data (:meth:`AdaptiveFilter.offline`).
+
+        Its updates look 10 s ahead, so rows are released about 11 s after their stamp and
+        the buffers hold 20 s.
+        """
+        return cls(**{'filt': AdaptiveFilter.offline(groups=(ARM_GROUP,)), 'max_buffer_s': 20.0,
+                      **overrides})
+
     def sync_config(self) -> SyncConfig:
         """The synchroniser settings derived from this configuration."""
         gaps = GapPolicy(gap_factor=self.gap_factor)
         return SyncConfig(filt=self.filt, joint_gaps=gaps, handle_gaps=gaps, seat_gaps=gaps,
                           stall_timeout_s=self.stall_timeout_s, max_buffer_s=self.max_buffer_s)
+
+
+ARM_GROUP = ('q5', 'q6', 'q7', 'q8')
+"""Coordinates that share one adaptive window: the arm angles, reconstructed together from
+one handle position (paper section 3.1), whose strongly correlated errors cancel in the
+torques only with equal windows. The body chain q1..q4 is chosen per coordinate: grouping
+it smooths q1 too much (docs/benchmarks.md, "Estimation accuracy")."""
+
+STRETCHER_CHANNELS = ('stretcher_fx', 'stretcher_fy', 'stretcher_fz', 'stretcher_mx',
+                      'stretcher_my', 'stretcher_mz')
+"""Channel names of the optional stretcher wrench."""
+
+
+def torque_sensitivity(q: np.ndarray, params: SegmentParams) -> np.ndarray:
+    """(N, 8, 8) change of the paper torques T1..T8 per unit qdd: ``A^-1 I(q)`` (eq. 5)."""
+    return A_INV @ inertia_matrix(q, params)
 
 
 class Pipeline:
@@ -156,14 +211,35 @@ class Pipeline:
         self.config = config or PipelineConfig()
         self.params = params or paper_params()
         sync = self.config.sync_config()
-        self._sync = Synchroniser(8, sync)
-        self._stretcher = StreamEstimator(sync.filt, 6, sync.seat_gaps, sync.max_buffer_s)
-        self._layouts: dict[tuple[str, ...], Layout | InputRejection] = {}
+        params = self.params
+        self._sync = Synchroniser(8, sync,
+                                  joint_sensitivity=lambda q: torque_sensitivity(q, params))
+        self._stretcher = StreamEstimator(sync.filt, 6, sync.seat_gaps, sync.max_buffer_s,
+                                          names=STRETCHER_CHANNELS, deriv=0)
+        self._layouts = LayoutCache(self.config.inputs.name_map)
+        self._gate = LayoutGate(self.config.confirm_samples)
         self.rejected: dict[str, dict[str, int]] = {stream: {} for stream in STREAMS}
-        self._clock = ClockJumps(self.config.clock_jump_s)
+        self._clock = ClockJumps(self.config.clock_jump_s, self.config.confirm_samples,
+                                 min(self.config.stall_timeout_s, self.config.clock_jump_s / 2),
+                                 sync.max_buffer_count)
+        self._arrival_base: int | None = None
         self.clock_jumps = 0
+        self.epoch = 0
+        """Clock epochs completed: ``Results.epoch`` of the rows that come next."""
+        self.layout_switches = 0
+        self.flagged_rows = 0
+        self.flagged: dict[str, int] = {}
+        """Result rows flagged implausible, per reason (:mod:`.plausibility`)."""
+        self._stashed: list[Results] = []
+        limits = self.config.plausibility
+        self._rates = {} if limits is None else {
+            'joint_states': plaus.joint_rate_screen(limits),
+            **{s: plaus.force_rate_screen(limits) for s in ('handle', 'seat', 'stretcher')}}
+        self._push = {'joint_states': self._push_joint, 'handle': self._push_handle,
+                      'seat': self._push_seat, 'stretcher': self._push_stretcher}
         self._residual_sq = {'elbow': 0.0, 'hip': 0.0}
         self._residual_n = {'elbow': 0, 'hip': 0}
+        self._last_row_ns: int | None = None
 
     @property
     def lag_s(self) -> float:
@@ -185,27 +261,101 @@ class Pipeline:
         return self._rms('hip')
 
     def reset(self) -> None:
-        """Forget every buffer and the stamp order (e.g. after a clock jump); keep counters."""
+        """Forget every buffer and the stamp order (held samples included); keep counters."""
         self._sync.reset()
         self._stretcher.reset()
         self._clock.reset()
+        self._gate.reset()
+        for screen in self._rates.values():
+            screen.reset()
 
-    def _push_epochs(self, stream: str, t: np.ndarray, x: np.ndarray,
-                     push: Callable[[np.ndarray, np.ndarray, object], None],
-                     arrival: np.ndarray | int | None = None) -> None:
-        """Push ``(t, x)`` of one stream, resetting at clock jumps (:mod:`.clock`).
+    def _route(self, stream: str, t: np.ndarray, x: np.ndarray) -> None:
+        """Pass ``(t, x)`` of one stream through the clock screening (:mod:`.clock`)."""
+        self._apply(self._clock.push(stream, t, x))
 
-        ``arrival`` is None, one arrival time for the chunk or one per sample of ``t``.
+    def _apply(self, actions: list) -> None:
+        for action in actions:
+            if action is CUTOVER:
+                self._cutover()
+            elif isinstance(action, Reject):
+                self._reject(action.stream, action.reason.value, action.count)
+            elif isinstance(action, Push):
+                self._push[action.stream](action.t, action.x)
+
+    def _cutover(self) -> None:
+        """End of a clock epoch: finish its rows (kept for the next pop), then reset."""
+        self._stashed.append(self._results(self._sync.flush(), at_end=True))
+        self._stretcher.reset()
+        for screen in self._rates.values():
+            screen.reset()
+        self.epoch += 1
+        self.clock_jumps += 1
+
+    def _rate_screen(self, stream: str, t: np.ndarray, x: np.ndarray,
+                     channels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The samples of ``stream`` that pass its rate screen (:mod:`.plausibility`)."""
+        screen = self._rates.get(stream)
+        if screen is None:
+            return t, x
+        keep, counts = screen.screen(t, channels)
+        for reason, count in counts.items():
+            self._reject(stream, reason, count)
+        return t[keep], x[keep]
+
+    def _with_arrival(self, x: np.ndarray, t: np.ndarray, arrival: object) -> np.ndarray:
+        """``x`` with the samples' arrival times appended as a last column.
+
+        The column holds ns after the first arrival the pipeline saw (exact in float64 for
+        104 days), so the arrivals travel with their samples through the clock and layout
+        screening; NaN means "use the stamp" (``arrival`` None).
         """
-        per_sample = arrival is not None and np.ndim(arrival) == 1
-        for index, reset_first, stale in self._clock.split(stream, t):
-            self._reject(stream, 'stale_after_clock_jump', stale)
-            if reset_first:
-                self._sync.reset()
-                self._stretcher.reset()
-                self.clock_jumps += 1
-            if len(index):
-                push(t[index], x[index], arrival[index] if per_sample else arrival)
+        if arrival is None:
+            column = np.full(t.shape[0], np.nan)
+        else:
+            a = np.asarray(arrival, dtype=np.int64)
+            a = np.full(t.shape[0], int(a), dtype=np.int64) if a.ndim == 0 else a
+            if a.shape != t.shape:
+                raise ShapeError('arrival_ns', f'{t.shape} like the stamps', a.shape)
+            if self._arrival_base is None and a.shape[0]:
+                self._arrival_base = int(a[0])
+            column = (a - (self._arrival_base or 0)).astype(float)
+        return np.concatenate([x, column[:, None]], axis=1)
+
+    def _arrivals(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Split the arrival column of :meth:`_with_arrival` off: ``(x, arrival_ns)``."""
+        column = x[:, -1]
+        known = ~np.isnan(column)
+        if not known.any():
+            return x[:, :-1], None
+        arrival = np.where(known, np.nan_to_num(column).astype(np.int64)
+                           + (self._arrival_base or 0), t)
+        return x[:, :-1], arrival
+
+    def _push_joint(self, t: np.ndarray, x: np.ndarray) -> None:
+        """Joint samples ``x``: q, the elbow and hip residuals, the rate channels, arrival."""
+        if self._rates:
+            t, x = self._rate_screen('joint_states', t, x, x[:, 10:-1])
+        x, arrival = self._arrivals(t, x)
+        q = x[:, :8]
+        for key, values in (('elbow', x[:, 8]), ('hip', x[:, 9])):
+            finite = values[np.isfinite(values)]
+            self._residual_sq[key] += float(np.sum(finite**2))
+            self._residual_n[key] += int(finite.size)
+        self._sync.push_joint(t, q, arrival)
+
+    def _push_handle(self, t: np.ndarray, f: np.ndarray) -> None:
+        t, f = self._rate_screen('handle', t, f, f[:, :3])
+        f, arrival = self._arrivals(t, f)
+        self._sync.push_handle(t, f[:, 1], f[:, 2], arrival)
+
+    def _push_seat(self, t: np.ndarray, f: np.ndarray) -> None:
+        t, f = self._rate_screen('seat', t, f, f[:, :3])
+        f, arrival = self._arrivals(t, f)
+        self._sync.push_seat(t, f[:, 2], arrival)
+
+    def _push_stretcher(self, t: np.ndarray, w: np.ndarray) -> None:
+        t, w = self._rate_screen('stretcher', t, w, w[:, :3])
+        self._stretcher.push(t, w[:, :-1])
 
     @property
     def stream_diagnostics(self) -> dict:
@@ -217,18 +367,9 @@ class Pipeline:
             bucket = self.rejected[stream]
             bucket[reason] = bucket.get(reason, 0) + count
 
-    def _layout(self, names: Sequence[str]) -> Layout | InputRejection:
-        """The column layout of ``names``, or why none fits (cached per tuple of names)."""
-        key = tuple(names)
-        if key not in self._layouts:
-            name_map = self.config.inputs.name_map
-            canonical = [name_map.get(n, n) for n in key]
-            if len(set(canonical)) != len(canonical):
-                self._layouts[key] = InputRejection.DUPLICATE_NAMES
-            else:
-                self._layouts[key] = (resolve_layout(key, name_map)
-                                      or InputRejection.NAMES)
-        return self._layouts[key]
+    def _reject_all(self, stream: str, counts: dict[str, int]) -> None:
+        for reason, count in counts.items():
+            self._reject(stream, reason, count)
 
     def push_joint_state(self, stamp_ns: int, names: Sequence[str],
                          position: Sequence[float], arrival_ns: int | None = None) -> None:
@@ -248,7 +389,7 @@ class Pipeline:
         """
         position = np.asarray(position, dtype=float)
         n = len(np.atleast_1d(stamp_ns))
-        layout = self._layout(names)
+        layout = self._layouts.get(names)
         if position.ndim != 2 or position.shape != (n, len(names)):
             self._reject('joint_states', InputRejection.LENGTH.value, n)
             return
@@ -256,29 +397,43 @@ class Pipeline:
             self._reject('joint_states', layout.value, n)
             return
         conv = to_generalized(stamp_ns, position, layout, self.config.inputs, self.params)
-        for reason, count in conv.rejected.items():
-            self._reject('joint_states', reason, count)
-        for key, values in (('elbow', conv.elbow_residual), ('hip', conv.hip_residual)):
-            finite = values[np.isfinite(values)]
-            self._residual_sq[key] += float(np.sum(finite**2))
-            self._residual_n[key] += int(finite.size)
-        arrival = arrival_ns
-        if arrival is not None and np.ndim(arrival) == 1:
-            arrival = arrivals_of(conv.stamp_ns, stamp_ns, arrival)
-        self._push_epochs('joint_states', conv.stamp_ns, conv.q, self._sync.push_joint, arrival)
+        self._reject_all('joint_states', conv.rejected)
+        t = conv.stamp_ns
+        columns = [conv.q, conv.elbow_residual[:, None], conv.hip_residual[:, None]]
+        if self.config.plausibility is not None:
+            hand = hand_position(conv.q, self.params)
+            keep, counts = plaus.joint_ranges(conv.q, self.config.plausibility, self.params,
+                                              hand)
+            self._reject_all('joint_states', counts)
+            columns.append(plaus.joint_rate_channels(conv.q, hand))
+        if arrival_ns is not None and np.ndim(arrival_ns) == 1:
+            arrival_ns = arrivals_of(t, stamp_ns, arrival_ns)
+        x = self._with_arrival(np.concatenate(columns, axis=1), t, arrival_ns)
+        if self.config.plausibility is not None:
+            t, x = t[keep], x[keep]
+        for action in self._gate.push(layout_key(layout), t, x):
+            if action is SWITCH:
+                self.layout_switches += 1
+                self._sync.restart_joint()
+                if 'joint_states' in self._rates:
+                    self._rates['joint_states'].reset()
+            elif isinstance(action, Accept):
+                self._route('joint_states', action.t, action.x)
+            else:
+                self._reject('joint_states', action.reason.value, action.count)
 
     def _screen_wrench(self, stream: str, stamp_ns: np.ndarray, frames: Sequence[str] | str,
                        force: np.ndarray, width: int = 3, arrival_ns: object = None
-                       ) -> tuple[np.ndarray, np.ndarray, object]:
-        """Samples in the configured frame with a stamp, and their arrival times.
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Samples in the configured frame with a stamp, their arrivals in a last column.
 
-        ``force`` has ``width`` columns.
+        ``force`` has ``width`` columns (:meth:`_with_arrival`).
         """
         stamp_ns = np.atleast_1d(np.asarray(stamp_ns, dtype=np.int64))
         force = np.asarray(force, dtype=float)
         if force.size != len(stamp_ns) * width:
             raise ShapeError(f'{stream} force', f'({len(stamp_ns)}, {width})', force.shape)
-        force = force.reshape(len(stamp_ns), width)
+        force = self._with_arrival(force.reshape(len(stamp_ns), width), stamp_ns, arrival_ns)
         frame_id = self.config.frame_id
         if isinstance(frames, str):
             good_frame = np.full(stamp_ns.shape, frames == frame_id)
@@ -291,9 +446,13 @@ class Pipeline:
         self._reject(stream, WrenchRejection.ZERO_STAMP.value,
                      int((good_frame & ~nonzero).sum()))
         keep = good_frame & nonzero
-        if arrival_ns is not None and np.ndim(arrival_ns) == 1:
-            arrival_ns = np.asarray(arrival_ns, dtype=np.int64)[keep]
-        return stamp_ns[keep], force[keep], arrival_ns
+        stamp_ns, force = stamp_ns[keep], force[keep]
+        if self.config.plausibility is not None:
+            keep, counts = plaus.force_ranges(stream, force[:, :width],
+                                              self.config.plausibility, self.params)
+            self._reject_all(stream, counts)
+            stamp_ns, force = stamp_ns[keep], force[keep]
+        return stamp_ns, force
 
     def push_handle(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
                     force: np.ndarray, arrival_ns: np.ndarray | int | None = None) -> None:
@@ -302,16 +461,15 @@ class Pipeline:
         Converted once here to the topic convention, the rower's force on the handle
         (``config.inputs.handle_force_sense``, design brief section 1).
         """
-        t, f, a = self._screen_wrench('handle', stamp_ns, frame_id, force, arrival_ns=arrival_ns)
-        f = handle_force_to_topic(f, self.config.inputs.handle_force_sense)
-        self._push_epochs('handle', t, f,
-                          lambda t, f, a: self._sync.push_handle(t, f[:, 1], f[:, 2], a), a)
+        t, f = self._screen_wrench('handle', stamp_ns, frame_id, force, arrival_ns=arrival_ns)
+        f[:, :3] = handle_force_to_topic(f[:, :3], self.config.inputs.handle_force_sense)
+        self._route('handle', t, f)
 
     def push_seat(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
                   force: np.ndarray, arrival_ns: np.ndarray | int | None = None) -> None:
         """Push seat wrench force(s) (x, y, z) in N: one sample or a chunk ``(n, 3)``."""
-        t, f, a = self._screen_wrench('seat', stamp_ns, frame_id, force, arrival_ns=arrival_ns)
-        self._push_epochs('seat', t, f, lambda t, f, a: self._sync.push_seat(t, f[:, 2], a), a)
+        self._route('seat', *self._screen_wrench('seat', stamp_ns, frame_id, force,
+                                                 arrival_ns=arrival_ns))
 
     def push_stretcher(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
                        force: np.ndarray, torque: np.ndarray,
@@ -331,17 +489,54 @@ class Pipeline:
             if value.size != 3 * n:
                 raise ShapeError(name, f'({n}, 3)', value.shape)
         wrench = np.concatenate([force.reshape(n, 3), torque.reshape(n, 3)], 1)
-        t, w, _ = self._screen_wrench('stretcher', stamp_ns, frame_id, wrench, width=6)
-        self._push_epochs('stretcher', t, w, lambda t, w, _: self._stretcher.push(t, w))
+        self._route('stretcher', *self._screen_wrench('stretcher', stamp_ns, frame_id, wrench,
+                                                      width=6, arrival_ns=arrival_ns))
 
-    def _stretcher_residual(self, out: SyncOutput, loads: object) -> np.ndarray:
+    def _stretcher_residual(self, out: SyncOutput, loads: object, at_end: bool) -> np.ndarray:
         if self._stretcher.newest_ns is None or loads is None:
             return np.zeros((len(out), 0))
         measured = self._stretcher.estimate_at(out.stamp_ns)[0]
-        measured[out.stamp_ns > self._stretcher.ready_until_ns] = np.nan
+        final = self._stretcher.complete_until_ns if at_end else self._stretcher.ready_until_ns
+        measured[out.stamp_ns > final] = np.nan
         res = stretcher_residual(loads, measured[:, :3], measured[:, 3:])
         self._stretcher.trim(int(out.stamp_ns[-1]))
         return np.concatenate([res.force, res.moment], axis=1)
+
+    def _trackers(self) -> dict:
+        out = dict(self._sync.trackers)
+        if self._stretcher.tracker is not None and self._stretcher.newest_ns is not None:
+            out['stretcher'] = self._stretcher.tracker
+        return out
+
+    @property
+    def adaptive(self) -> bool:
+        """True when the estimator chooses its windows (an AdaptiveFilter)."""
+        return isinstance(self.config.filt, AdaptiveFilter)
+
+    def bandwidths(self, stamp_ns: int | None = None) -> dict[str, ChannelBandwidth]:
+        """Per channel, the window in use at ``stamp_ns`` and its target, noise and state.
+
+        ``stamp_ns`` defaults to the newest row returned so far. Empty for a fixed filter
+        (its one window is ``config.filt``) and before the first row.
+        """
+        stamp = self._last_row_ns if stamp_ns is None else int(stamp_ns)
+        if stamp is None:
+            return {}
+        return {b.name: b for tracker in self._trackers().values()
+                for b in snapshot(tracker, stamp)}
+
+    def windows_at(self, stamp_ns: np.ndarray) -> dict[str, np.ndarray]:
+        """Window (s) of every channel at each of ``stamp_ns`` (adaptive filters; else {})."""
+        stamps = np.asarray(stamp_ns, dtype=np.int64)
+        out = {}
+        for tracker in self._trackers().values():
+            w = tracker.windows_at(stamps)
+            out.update({name: w[:, k] for k, name in enumerate(tracker.names)})
+        return out
+
+    def pop_bandwidth_updates(self) -> dict[str, list[BandwidthUpdate]]:
+        """Per stream, the window updates since the last call (adaptive filters; else {})."""
+        return {stream: tracker.pop_updates() for stream, tracker in self._trackers().items()}
 
     def _model(self, out: SyncOutput) -> tuple[np.ndarray, JointLoads | None]:
         """The paper torques and (with Newton-Euler) the joint loads of the rows ``out``."""
@@ -352,51 +547,82 @@ class Pipeline:
                  else None)
         return torques, loads
 
-    def _results(self, out: SyncOutput,
+    def _model_key(self) -> tuple:
+        return (self.params, self.config.representation, self.config.formulations)
+
+    def _results(self, out: SyncOutput, at_end: bool = False,
                  model: tuple[np.ndarray, JointLoads | None] | None = None) -> Results:
         """Results of the synchronised rows ``out`` (``model``: their :meth:`_model`)."""
         if not len(out):
             return Results.empty()
+        self._last_row_ns = int(out.stamp_ns[-1])
+        p = self.params
         torques, loads = self._model(out) if model is None else model
         moments = np.zeros((len(out), 0, 3)) if loads is None else loads.moments
-        return Results(stamp_ns=out.stamp_ns, q=out.q, qd=out.qd, qdd=out.qdd,
-                       seat_fz=out.seat_fz, handle_fy=out.handle_fy, handle_fz=out.handle_fz,
-                       torques=torques, moments=moments, flags=out.flags,
-                       stretcher_residual=self._stretcher_residual(out, loads))
+        res = Results(stamp_ns=out.stamp_ns, q=out.q, qd=out.qd, qdd=out.qdd,
+                      seat_fz=out.seat_fz, handle_fy=out.handle_fy, handle_fz=out.handle_fz,
+                      torques=torques, moments=moments, flags=out.flags,
+                      stretcher_residual=self._stretcher_residual(out, loads, at_end),
+                      epoch=np.full(len(out), self.epoch, dtype=np.int64),
+                      quality=np.zeros(len(out), dtype=np.uint16))
+        if self.config.plausibility is None:
+            return res
+        res, counts = plaus.check_rows(res, self.config.plausibility, p)
+        self.flagged_rows += int(np.count_nonzero(res.quality))
+        for reason, count in counts.items():
+            self.flagged[reason] = self.flagged.get(reason, 0) + count
+        return res
+
+    def _with_stashed(self, res: Results) -> Results:
+        if self._stashed:
+            res, self._stashed = Results.concatenate([*self._stashed, res]), []
+        return res
 
     def pop(self) -> Results:
-        """Results for every kinematic sample that became ready, in stamp order."""
-        return self._results(self._sync.pop_ready())
+        """Results for every kinematic sample that became ready, in stamp order per epoch.
+
+        After a clock jump the rows of the old epoch come first, then those of the new one
+        (``Results.epoch`` tells them apart; the stamps start over).
+        """
+        return self._with_stashed(self._results(self._sync.pop_ready()))
 
     def flush(self) -> Results:
-        """End of stream: results for everything estimable from the data present."""
-        return self._results(self._sync.flush())
+        """End of stream: results for everything estimable from the data present.
 
-    def _model_key(self) -> tuple:
-        return (self.params, self.config.representation, self.config.formulations)
+        Held samples are resolved first: a pending clock jump completes, candidates and an
+        unconfirmed layout switch that the data never confirmed are rejected.
+        """
+        for action in self._gate.finish():
+            self._reject('joint_states', action.reason.value, action.count)
+        self._apply(self._clock.finish())
+        return self._with_stashed(self._results(self._sync.flush(), at_end=True))
 
     def diagnostics(self) -> dict[str, dict[str, float | int]]:
         """Flat counters per stream: input rejections plus estimator counters."""
-        out = {}
-        for stream, diag in self._sync.diagnostics.items():
-            values = diag.as_dict()
+        def merged(stream: str, values: dict) -> dict:
             for reason, count in self.rejected[stream].items():
-                values[f'rejected.{reason}'] = count
+                key = f'rejected.{reason}'
+                values[key] = int(values.get(key, 0)) + count
             values['rejected'] = int(values['rejected']) + sum(self.rejected[stream].values())
-            out[stream] = values
-        out['joint_states']['elbow_residual_rms_rad'] = self.elbow_residual_rms
-        out['joint_states']['hip_residual_rms_m'] = self.hip_residual_rms
-        out['joint_states']['clock_jumps'] = self.clock_jumps
+            return values
+
+        out = {stream: merged(stream, diag.as_dict())
+               for stream, diag in self._sync.diagnostics.items()}
+        js = out['joint_states']
+        js['elbow_residual_rms_rad'] = self.elbow_residual_rms
+        js['hip_residual_rms_m'] = self.hip_residual_rms
+        js['clock_jumps'] = self.clock_jumps
+        js['layout_switches'] = self.layout_switches
+        js['held_samples'] = self._clock.held
+        js['flagged_rows'] = self.flagged_rows
+        js.update({f'flagged.{reason}': n for reason, n in self.flagged.items()})
         waiting, waited_s, _ = self._sync.waiting()
-        out['joint_states']['waiting_rows'] = waiting
-        out['joint_states']['waited_s'] = round(waited_s, 6)
+        js['waiting_rows'] = waiting
+        js['waited_s'] = round(waited_s, 6)
         for stream, reasons in self._sync.stall_reasons.items():
             out[stream].update({f'stalled.{reason}': n for reason, n in reasons.items()})
-        if self._stretcher.newest_ns is not None:
-            values = self._stretcher.diagnostics.as_dict()
-            for reason, count in self.rejected['stretcher'].items():
-                values[f'rejected.{reason}'] = count
-            out['stretcher'] = values
+        if self._stretcher.newest_ns is not None or self.rejected['stretcher']:
+            out['stretcher'] = merged('stretcher', self._stretcher.diagnostics.as_dict())
         return out
 
 
@@ -433,5 +659,5 @@ def pop_all(pipelines: Sequence[Pipeline]) -> list[Results]:
                 loads.moments[lo:hi], loads.forces[lo:hi], loads.points[lo:hi],
                 loads.relative_omega[lo:hi]))
             lo = hi
-    return [pipe._results(out, model)
+    return [pipe._with_stashed(pipe._results(out, model=model))
             for pipe, out, model in zip(pipelines, outs, models, strict=True)]
