@@ -224,15 +224,19 @@ def test_looped_replay_memory_stays_flat(strokes4, max_history):
         replay(msgs, 2, 500_000_000, pipe, tracker)      # warm up: caches, first epochs
         gc.collect()
         before = tracemalloc.get_traced_memory()[0]
-        replay(msgs, 4, 500_000_000, pipe, tracker)      # the same state, 8 strokes later
+        n_rows = len(replay(msgs, 4, 500_000_000, pipe, tracker)[2])  # the same state later
         gc.collect()
         grown = tracemalloc.get_traced_memory()[0] - before
     finally:
         tracemalloc.stop()
-    # what may stay is the tracker's history of summaries and events, about 6 kB per
-    # stroke; before the fix the buffer grew by every row of every pass (~450 B per row)
-    bound = 8 * 10_000 if max_history is None else 20_000
-    assert grown < bound, f'{grown} B for 8 strokes'
+    # Before the fix the buffer kept every row of every pass, about 450 B per row. What may
+    # stay now: the tracker's history of summaries and events (about 6 kB per stroke, none
+    # with max_history=0) and numpy's cache of freed small blocks, which tracemalloc counts
+    # as allocated (a few kB that vary with the allocation pattern, bounded). A tenth of
+    # the leak's rate separates the two by a wide margin either way.
+    strokes = 4 * len(strokes4.truth.catch_ns)
+    allowed = 0.1 * 450 * n_rows + (6_000 * strokes if max_history is None else 0)
+    assert grown < allowed, f'{grown} B over {n_rows} rows and {strokes} strokes'
     assert len(Results.concatenate(tracker._buffer)) < 25 * 100  # history_s at 100 Hz
     if max_history == 0:
         assert not tracker.summaries and not tracker.events
