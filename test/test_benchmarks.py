@@ -30,10 +30,19 @@ EXPECT = {
     'bench_node': '| 2 | one process |',
 }
 
+ELSEWHERE = {
+    'bench_estimation': 'test_estimation_adaptive.py',
+    'bench_soak': 'test_stream_faults.py',
+}
+"""Benchmarks whose smallest configuration runs in the tests of what they measure."""
+
 
 def test_every_benchmark_has_a_smallest_configuration():
     found = {p.stem for p in (ROOT / 'bench').glob('bench_*.py')}
-    assert found == set(SMALLEST)
+    assert found == set(SMALLEST) | set(ELSEWHERE)
+    for name, test_file in ELSEWHERE.items():
+        text = (ROOT / 'test' / test_file).read_text()
+        assert f'bench.{name}' in text or f'bench import {name}' in text, (name, test_file)
 
 
 @pytest.mark.parametrize('name', sorted(SMALLEST))
