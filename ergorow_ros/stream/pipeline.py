@@ -38,7 +38,7 @@ from ergorow_ros.model.dynamics import (
     paper_torques,
 )
 from ergorow_ros.model.kinematics import hand_position
-from ergorow_ros.model.newton_euler import joint_loads, stretcher_residual
+from ergorow_ros.model.newton_euler import JointLoads, joint_loads, stretcher_residual
 from ergorow_ros.model.params import SegmentParams, paper_params
 from ergorow_ros.stream import plausibility as plaus
 from ergorow_ros.stream.clock import CUTOVER, ClockJumps, Push, Reject
@@ -51,7 +51,13 @@ from ergorow_ros.stream.inputs import (
 from ergorow_ros.stream.layouts import SWITCH, Accept, LayoutCache, LayoutGate, layout_key
 from ergorow_ros.stream.plausibility import PlausibilityLimits
 from ergorow_ros.stream.results import Results
-from ergorow_ros.stream.sync import SYNC_STREAMS, SyncConfig, Synchroniser, SyncOutput
+from ergorow_ros.stream.sync import (
+    SYNC_STREAMS,
+    SyncConfig,
+    Synchroniser,
+    SyncOutput,
+    arrivals_of,
+)
 from ergorow_ros.topics import FRAME_ID
 
 OPTIONAL_STREAMS = ('stretcher',)
@@ -85,8 +91,10 @@ class PipelineConfig:
         :class:`~ergorow_ros.estimation.adaptive.AdaptiveFilter` instead chooses a window
         per channel from the data (:meth:`adaptive`, :meth:`adaptive_offline`).
     gap_factor : a pause longer than this many nominal periods resets a stream.
-    stall_timeout_s : a force stream trailing the joint stream by more than this is stalled.
-    max_buffer_s : bound of every buffer, in s of stamp time.
+    stall_timeout_s : a force stream none of whose samples arrived for this long (s of
+        arrival time) has stopped: rows waiting for it go out without it (stalled).
+    max_buffer_s : bound of every buffer, in s of stamp time; rows waiting this long for a
+        force go out without it.
     inputs : name map, handle height and swivel closure of the joint-state inputs.
     representation : :class:`~ergorow_ros.model.dynamics.Representation`, 3D or the sagittal
         2D (paper section 2, q6 = q8 = 0); its value ('3d', '2d') is accepted too.
@@ -105,7 +113,7 @@ class PipelineConfig:
     filt: LocalPolyFilter | AdaptiveFilter = field(
         default_factory=lambda: LocalPolyFilter(0.20, 3, 0.06))
     gap_factor: float = 3.0
-    stall_timeout_s: float = 0.5
+    stall_timeout_s: float = 2.0
     max_buffer_s: float = 10.0
     inputs: InputConfig = field(default_factory=InputConfig)
     representation: Representation = Representation.THREE_D
@@ -116,9 +124,6 @@ class PipelineConfig:
     plausibility: PlausibilityLimits | None = field(default_factory=PlausibilityLimits)
 
     def __post_init__(self) -> None:
-        if not self.clock_jump_s > self.stall_timeout_s:
-            raise ParameterError('clock_jump_s', self.clock_jump_s,
-                                 f'must exceed stall_timeout_s = {self.stall_timeout_s}')
         LayoutGate(self.confirm_samples)  # validates it
         object.__setattr__(self, 'representation', check_representation(self.representation))
         known = {f.value for f in Formulation}
@@ -215,7 +220,9 @@ class Pipeline:
         self._gate = LayoutGate(self.config.confirm_samples)
         self.rejected: dict[str, dict[str, int]] = {stream: {} for stream in STREAMS}
         self._clock = ClockJumps(self.config.clock_jump_s, self.config.confirm_samples,
-                                 self.config.stall_timeout_s, sync.max_buffer_count)
+                                 min(self.config.stall_timeout_s, self.config.clock_jump_s / 2),
+                                 sync.max_buffer_count)
+        self._arrival_base: int | None = None
         self.clock_jumps = 0
         self.epoch = 0
         """Clock epochs completed: ``Results.epoch`` of the rows that come next."""
@@ -295,28 +302,60 @@ class Pipeline:
             self._reject(stream, reason, count)
         return t[keep], x[keep]
 
+    def _with_arrival(self, x: np.ndarray, t: np.ndarray, arrival: object) -> np.ndarray:
+        """``x`` with the samples' arrival times appended as a last column.
+
+        The column holds ns after the first arrival the pipeline saw (exact in float64 for
+        104 days), so the arrivals travel with their samples through the clock and layout
+        screening; NaN means "use the stamp" (``arrival`` None).
+        """
+        if arrival is None:
+            column = np.full(t.shape[0], np.nan)
+        else:
+            a = np.asarray(arrival, dtype=np.int64)
+            a = np.full(t.shape[0], int(a), dtype=np.int64) if a.ndim == 0 else a
+            if a.shape != t.shape:
+                raise ShapeError('arrival_ns', f'{t.shape} like the stamps', a.shape)
+            if self._arrival_base is None and a.shape[0]:
+                self._arrival_base = int(a[0])
+            column = (a - (self._arrival_base or 0)).astype(float)
+        return np.concatenate([x, column[:, None]], axis=1)
+
+    def _arrivals(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Split the arrival column of :meth:`_with_arrival` off: ``(x, arrival_ns)``."""
+        column = x[:, -1]
+        known = ~np.isnan(column)
+        if not known.any():
+            return x[:, :-1], None
+        arrival = np.where(known, np.nan_to_num(column).astype(np.int64)
+                           + (self._arrival_base or 0), t)
+        return x[:, :-1], arrival
+
     def _push_joint(self, t: np.ndarray, x: np.ndarray) -> None:
-        """Joint samples ``x``: q, the elbow and hip residuals, then the rate channels."""
+        """Joint samples ``x``: q, the elbow and hip residuals, the rate channels, arrival."""
         if self._rates:
-            t, x = self._rate_screen('joint_states', t, x, x[:, 10:])
+            t, x = self._rate_screen('joint_states', t, x, x[:, 10:-1])
+        x, arrival = self._arrivals(t, x)
         q = x[:, :8]
         for key, values in (('elbow', x[:, 8]), ('hip', x[:, 9])):
             finite = values[np.isfinite(values)]
             self._residual_sq[key] += float(np.sum(finite**2))
             self._residual_n[key] += int(finite.size)
-        self._sync.push_joint(t, q)
+        self._sync.push_joint(t, q, arrival)
 
     def _push_handle(self, t: np.ndarray, f: np.ndarray) -> None:
-        t, f = self._rate_screen('handle', t, f, f)
-        self._sync.push_handle(t, f[:, 1], f[:, 2])
+        t, f = self._rate_screen('handle', t, f, f[:, :3])
+        f, arrival = self._arrivals(t, f)
+        self._sync.push_handle(t, f[:, 1], f[:, 2], arrival)
 
     def _push_seat(self, t: np.ndarray, f: np.ndarray) -> None:
-        t, f = self._rate_screen('seat', t, f, f)
-        self._sync.push_seat(t, f[:, 2])
+        t, f = self._rate_screen('seat', t, f, f[:, :3])
+        f, arrival = self._arrivals(t, f)
+        self._sync.push_seat(t, f[:, 2], arrival)
 
     def _push_stretcher(self, t: np.ndarray, w: np.ndarray) -> None:
         t, w = self._rate_screen('stretcher', t, w, w[:, :3])
-        self._stretcher.push(t, w)
+        self._stretcher.push(t, w[:, :-1])
 
     @property
     def stream_diagnostics(self) -> dict:
@@ -333,14 +372,21 @@ class Pipeline:
             self._reject(stream, reason, count)
 
     def push_joint_state(self, stamp_ns: int, names: Sequence[str],
-                         position: Sequence[float]) -> None:
+                         position: Sequence[float], arrival_ns: int | None = None) -> None:
         """Push one joint-state sample (a JointState's header stamp, names and positions)."""
         self.push_joint_states(np.array([stamp_ns], dtype=np.int64), names,
-                               np.asarray(position, dtype=float).reshape(1, -1))
+                               np.asarray(position, dtype=float).reshape(1, -1), arrival_ns)
 
     def push_joint_states(self, stamp_ns: np.ndarray, names: Sequence[str],
-                          position: np.ndarray) -> None:
-        """Push a chunk of joint states sharing one name layout, shape ``(n, len(names))``."""
+                          position: np.ndarray, arrival_ns: np.ndarray | int | None = None
+                          ) -> None:
+        """Push a chunk of joint states sharing one name layout, shape ``(n, len(names))``.
+
+        ``arrival_ns``, here and in every push: when the samples arrived, ns on a clock
+        shared by the streams (the node's clock when it took them; a bag's log times), one
+        value for the chunk or one per sample; None uses the stamps. Stalls are judged on
+        it (:mod:`~ergorow_ros.stream.sync`).
+        """
         position = np.asarray(position, dtype=float)
         n = len(np.atleast_1d(stamp_ns))
         layout = self._layouts.get(names)
@@ -360,7 +406,9 @@ class Pipeline:
                                               hand)
             self._reject_all('joint_states', counts)
             columns.append(plaus.joint_rate_channels(conv.q, hand))
-        x = np.concatenate(columns, axis=1)
+        if arrival_ns is not None and np.ndim(arrival_ns) == 1:
+            arrival_ns = arrivals_of(t, stamp_ns, arrival_ns)
+        x = self._with_arrival(np.concatenate(columns, axis=1), t, arrival_ns)
         if self.config.plausibility is not None:
             t, x = t[keep], x[keep]
         for action in self._gate.push(layout_key(layout), t, x):
@@ -375,15 +423,24 @@ class Pipeline:
                 self._reject('joint_states', action.reason.value, action.count)
 
     def _screen_wrench(self, stream: str, stamp_ns: np.ndarray, frames: Sequence[str] | str,
-                       force: np.ndarray, width: int = 3) -> tuple[np.ndarray, np.ndarray]:
-        """Samples in the configured frame with a stamp; ``force`` has ``width`` columns."""
+                       force: np.ndarray, width: int = 3, arrival_ns: object = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Samples in the configured frame with a stamp, their arrivals in a last column.
+
+        ``force`` has ``width`` columns (:meth:`_with_arrival`).
+        """
         stamp_ns = np.atleast_1d(np.asarray(stamp_ns, dtype=np.int64))
         force = np.asarray(force, dtype=float)
         if force.size != len(stamp_ns) * width:
             raise ShapeError(f'{stream} force', f'({len(stamp_ns)}, {width})', force.shape)
-        force = force.reshape(len(stamp_ns), width)
-        frames = np.broadcast_to(np.asarray(frames, dtype=object), stamp_ns.shape)
-        good_frame = frames == self.config.frame_id
+        force = self._with_arrival(force.reshape(len(stamp_ns), width), stamp_ns, arrival_ns)
+        frame_id = self.config.frame_id
+        if isinstance(frames, str):
+            good_frame = np.full(stamp_ns.shape, frames == frame_id)
+        else:
+            good_frame = np.fromiter((f == frame_id for f in frames), bool, len(frames))
+            if good_frame.shape != stamp_ns.shape:
+                raise ShapeError(f'{stream} frame_id', str(stamp_ns.shape), good_frame.shape)
         self._reject(stream, WrenchRejection.FRAME.value, int((~good_frame).sum()))
         nonzero = stamp_ns > 0
         self._reject(stream, WrenchRejection.ZERO_STAMP.value,
@@ -391,29 +448,32 @@ class Pipeline:
         keep = good_frame & nonzero
         stamp_ns, force = stamp_ns[keep], force[keep]
         if self.config.plausibility is not None:
-            keep, counts = plaus.force_ranges(stream, force, self.config.plausibility,
-                                              self.params)
+            keep, counts = plaus.force_ranges(stream, force[:, :width],
+                                              self.config.plausibility, self.params)
             self._reject_all(stream, counts)
             stamp_ns, force = stamp_ns[keep], force[keep]
         return stamp_ns, force
 
     def push_handle(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
-                    force: np.ndarray) -> None:
+                    force: np.ndarray, arrival_ns: np.ndarray | int | None = None) -> None:
         """Push handle wrench force(s) (x, y, z) in N: one sample or a chunk ``(n, 3)``.
 
         Converted once here to the topic convention, the rower's force on the handle
         (``config.inputs.handle_force_sense``, design brief section 1).
         """
-        t, f = self._screen_wrench('handle', stamp_ns, frame_id, force)
-        self._route('handle', t, handle_force_to_topic(f, self.config.inputs.handle_force_sense))
+        t, f = self._screen_wrench('handle', stamp_ns, frame_id, force, arrival_ns=arrival_ns)
+        f[:, :3] = handle_force_to_topic(f[:, :3], self.config.inputs.handle_force_sense)
+        self._route('handle', t, f)
 
     def push_seat(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
-                  force: np.ndarray) -> None:
+                  force: np.ndarray, arrival_ns: np.ndarray | int | None = None) -> None:
         """Push seat wrench force(s) (x, y, z) in N: one sample or a chunk ``(n, 3)``."""
-        self._route('seat', *self._screen_wrench('seat', stamp_ns, frame_id, force))
+        self._route('seat', *self._screen_wrench('seat', stamp_ns, frame_id, force,
+                                                 arrival_ns=arrival_ns))
 
     def push_stretcher(self, stamp_ns: int | np.ndarray, frame_id: Sequence[str] | str,
-                       force: np.ndarray, torque: np.ndarray) -> None:
+                       force: np.ndarray, torque: np.ndarray,
+                       arrival_ns: np.ndarray | int | None = None) -> None:
         """Push the optional stretcher wrench, one sample or a chunk ``(n, 3)`` each.
 
         ``force`` is the force of the stretcher ON the feet (N), ``torque`` its moment about
@@ -430,7 +490,7 @@ class Pipeline:
                 raise ShapeError(name, f'({n}, 3)', value.shape)
         wrench = np.concatenate([force.reshape(n, 3), torque.reshape(n, 3)], 1)
         self._route('stretcher', *self._screen_wrench('stretcher', stamp_ns, frame_id, wrench,
-                                                      width=6))
+                                                      width=6, arrival_ns=arrival_ns))
 
     def _stretcher_residual(self, out: SyncOutput, loads: object, at_end: bool) -> np.ndarray:
         if self._stretcher.newest_ns is None or loads is None:
@@ -478,22 +538,30 @@ class Pipeline:
         """Per stream, the window updates since the last call (adaptive filters; else {})."""
         return {stream: tracker.pop_updates() for stream, tracker in self._trackers().items()}
 
-    def _results(self, out: SyncOutput, at_end: bool = False) -> Results:
+    def _model(self, out: SyncOutput) -> tuple[np.ndarray, JointLoads | None]:
+        """The paper torques and (with Newton-Euler) the joint loads of the rows ``out``."""
+        p = self.params
+        args = (out.q, out.qd, out.qdd, out.seat_fz, out.handle_fy, out.handle_fz, p)
+        torques = paper_torques(*args, representation=self.config.representation)
+        loads = (joint_loads(*args) if Formulation.NEWTON_EULER in self.config.formulations
+                 else None)
+        return torques, loads
+
+    def _model_key(self) -> tuple:
+        return (self.params, self.config.representation, self.config.formulations)
+
+    def _results(self, out: SyncOutput, at_end: bool = False,
+                 model: tuple[np.ndarray, JointLoads | None] | None = None) -> Results:
+        """Results of the synchronised rows ``out`` (``model``: their :meth:`_model`)."""
         if not len(out):
             return Results.empty()
         self._last_row_ns = int(out.stamp_ns[-1])
         p = self.params
-        q, qd, qdd = out.q, out.qd, out.qdd
-        torques = paper_torques(q, qd, qdd, out.seat_fz, out.handle_fy, out.handle_fz, p,
-                                representation=self.config.representation)
-        loads = None
-        moments = np.zeros((len(out), 0, 3))
-        if Formulation.NEWTON_EULER in self.config.formulations:
-            loads = joint_loads(q, qd, qdd, out.seat_fz, out.handle_fy, out.handle_fz, p)
-            moments = loads.moments
-        res = Results(stamp_ns=out.stamp_ns, q=q, qd=qd, qdd=qdd, seat_fz=out.seat_fz,
-                      handle_fy=out.handle_fy, handle_fz=out.handle_fz, torques=torques,
-                      moments=moments, flags=out.flags,
+        torques, loads = self._model(out) if model is None else model
+        moments = np.zeros((len(out), 0, 3)) if loads is None else loads.moments
+        res = Results(stamp_ns=out.stamp_ns, q=out.q, qd=out.qd, qdd=out.qdd,
+                      seat_fz=out.seat_fz, handle_fy=out.handle_fy, handle_fz=out.handle_fz,
+                      torques=torques, moments=moments, flags=out.flags,
                       stretcher_residual=self._stretcher_residual(out, loads, at_end),
                       epoch=np.full(len(out), self.epoch, dtype=np.int64),
                       quality=np.zeros(len(out), dtype=np.uint16))
@@ -548,6 +616,48 @@ class Pipeline:
         js['held_samples'] = self._clock.held
         js['flagged_rows'] = self.flagged_rows
         js.update({f'flagged.{reason}': n for reason, n in self.flagged.items()})
+        waiting, waited_s, _ = self._sync.waiting()
+        js['waiting_rows'] = waiting
+        js['waited_s'] = round(waited_s, 6)
+        for stream, reasons in self._sync.stall_reasons.items():
+            out[stream].update({f'stalled.{reason}': n for reason, n in reasons.items()})
         if self._stretcher.newest_ns is not None or self.rejected['stretcher']:
             out['stretcher'] = merged('stretcher', self._stretcher.diagnostics.as_dict())
         return out
+
+
+def pop_all(pipelines: Sequence[Pipeline]) -> list[Results]:
+    """:meth:`Pipeline.pop` of several pipelines (the ergometers of one process).
+
+    The pipelines that share segment parameters, representation and formulations have their
+    rows' torques and joint loads computed in one call of each model: the kernels work row by
+    row, so the results are those of one call per pipeline, bit for bit, for a fraction of
+    the per-call cost.
+    """
+    outs = [pipe._sync.pop_ready() for pipe in pipelines]
+    models: list[tuple[np.ndarray, JointLoads | None] | None] = [None] * len(outs)
+    groups: list[tuple[tuple, list[int]]] = []
+    for k, (pipe, out) in enumerate(zip(pipelines, outs, strict=True)):
+        if not len(out):
+            continue
+        key = pipe._model_key()
+        for known, members in groups:
+            if known == key:
+                members.append(k)
+                break
+        else:
+            groups.append((key, [k]))
+    for _, members in groups:
+        if len(members) == 1:
+            continue
+        joined = SyncOutput.concatenate([outs[k] for k in members], 8)
+        torques, loads = pipelines[members[0]]._model(joined)
+        lo = 0
+        for k in members:
+            hi = lo + len(outs[k])
+            models[k] = (torques[lo:hi], None if loads is None else JointLoads(
+                loads.moments[lo:hi], loads.forces[lo:hi], loads.points[lo:hi],
+                loads.relative_omega[lo:hi]))
+            lo = hi
+    return [pipe._with_stashed(pipe._results(out, model=model))
+            for pipe, out, model in zip(pipelines, outs, models, strict=True)]

@@ -57,10 +57,10 @@ def handle_motion(results: Results, p: SegmentParams) -> tuple[np.ndarray, np.nd
     The velocity is the directional derivative of the forward kinematics along qd,
     J_hand(q) qd, by a central difference of step 1e-6 (exact to ~1e-10 m/s).
     """
-    y7 = hand_position(results.q, p)[:, 1]
     h = _DIRECTIONAL_STEP
-    ahead = hand_position(results.q + h * results.qd, p)[:, 1]
-    behind = hand_position(results.q - h * results.qd, p)[:, 1]
+    q, step = results.q, h * results.qd
+    y7, ahead, behind = np.split(hand_position(np.concatenate([q, q + step, q - step]),
+                                               p)[:, 1], 3)  # one evaluation of all three
     return y7, (ahead - behind) / (2 * h)
 
 
@@ -178,12 +178,24 @@ class StrokeTracker:
         self.last_error = ''
 
     def _buffered(self) -> Results:
+        """The results of the last ``history_s``, joined (only when a summary needs them)."""
         joined = Results.concatenate(self._buffer)
         if len(joined):
             keep = joined.stamp_ns >= joined.stamp_ns[-1] - self._history_ns
             joined = joined.take(keep)
         self._buffer = [joined]
         return joined
+
+    def _forget(self) -> None:
+        """Drop the chunks that lie wholly before the last ``history_s``."""
+        buffer = self._buffer
+        if len(buffer) > 1:
+            oldest = int(buffer[-1].stamp_ns[-1]) - self._history_ns
+            k = 0
+            while k < len(buffer) - 1 and (not len(buffer[k])
+                                           or buffer[k].stamp_ns[-1] < oldest):
+                k += 1
+            del buffer[:k]
 
     def _summaries(self, strokes: list, buffered: Results) -> list[StrokeSummary]:
         if len(buffered):
@@ -194,10 +206,16 @@ class StrokeTracker:
         return stroke_summaries(buffered, strokes, self.params)
 
     def _record(self, update: object, alerts: list[AlertEvent],
-                buffered: Results) -> StrokeReport:
+                buffered: Results | None = None) -> StrokeReport:
+        """Report and keep one step's outcome; the buffer is joined only for a summary."""
+        strokes = list(update.strokes)
+        summaries = []
+        if strokes:
+            summaries = self._summaries(strokes,
+                                        self._buffered() if buffered is None else buffered)
         report = StrokeReport(events=list(update.events), partials=list(update.partials),
-                              alerts=alerts,
-                              summaries=self._summaries(list(update.strokes), buffered))
+                              alerts=alerts, summaries=summaries)
+        self._forget()
         for kept, new in ((self.events, report.events), (self.partials, report.partials),
                           (self.alerts, report.alerts), (self.summaries, report.summaries)):
             kept += new
@@ -219,8 +237,7 @@ class StrokeTracker:
     def close(self) -> StrokeReport:
         """End of data: report the stroke in progress as partial, close open alerts."""
         return self._guarded(lambda: self._record(self._detector.close(),
-                                                  list(self._alert.close()),
-                                                  self._buffered()))
+                                                  list(self._alert.close())))
 
     def diagnostics(self) -> dict[str, int | str]:
         """Counters for a diagnostics status: restarts and failed steps by exception type."""
@@ -240,7 +257,7 @@ class StrokeTracker:
             lumbar = results.moments[:, LUMBAR, :]
             ok = np.isfinite(lumbar).all(axis=1)
             alerts = list(self._alert.push(results.stamp_ns[ok], lumbar[ok]))
-        return self._record(update, alerts, self._buffered())
+        return self._record(update, alerts)
 
     def _restart(self) -> StrokeReport:
         """A new epoch: close the old one's stroke and alerts, start the state over."""
