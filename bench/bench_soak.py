@@ -47,7 +47,7 @@ from ergorow_ros.stream.pipeline import STREAMS, Pipeline
 from ergorow_ros.stream.stroke_tracker import StrokeTracker
 
 ROOT = Path(__file__).resolve().parents[1]
-_SKIP = {'index', 'catch_ns', 'finish_ns', 'end_ns'}
+_SKIP = {'index', 'catch_ns', 'finish_ns', 'end_ns', 'catch_onset_ns', 'finish_approach_ns'}
 
 
 def rss_mb() -> float:
@@ -80,7 +80,12 @@ def summary_values(summary: object) -> list[float]:
         if f.name in _SKIP:
             continue
         value = getattr(summary, f.name)
-        out += list(value.values()) if isinstance(value, dict) else [value]
+        if isinstance(value, dict):
+            out += list(value.values())
+        elif isinstance(value, tuple):
+            out += list(value)
+        else:
+            out.append(value)
     return out
 
 

@@ -193,7 +193,7 @@ def test_crew_bag_csv_and_rrd_read_back_with_independent_readers(crews):
 def test_crew_command_help_and_refusals(capsys):
     with pytest.raises(SystemExit):
         ergorow(['crew', '--help'])
-    out = capsys.readouterr().out
+    out = ' '.join(capsys.readouterr().out.split())  # as wrapped to any terminal width
     for text in ('--ergometers', '--reference', 'default stroke', '--match-window',
                  'default 0.5', '--power-window', 'default 10', 'ms', '--record'):
         assert text in out, text

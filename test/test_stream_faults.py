@@ -16,6 +16,7 @@ import pytest
 
 from ergorow_ros.bag import BagReader
 from ergorow_ros.errors import StampError
+from ergorow_ros.estimation import localpoly
 from ergorow_ros.model import hand_position, paper_params
 from ergorow_ros.msgs import convert
 from ergorow_ros.stream import plausibility as plaus
@@ -164,7 +165,7 @@ def queued(msgs):
 
 def summary_values(s):
     """The values of a stroke summary, without its index and stamps."""
-    skip = {'index', 'catch_ns', 'finish_ns', 'end_ns'}
+    skip = {'index', 'catch_ns', 'finish_ns', 'end_ns', 'catch_onset_ns', 'finish_approach_ns'}
     return {f.name: getattr(s, f.name) for f in fields(s) if f.name not in skip}
 
 
@@ -222,9 +223,11 @@ def test_looped_replay_memory_stays_flat(strokes4, max_history):
     tracemalloc.start()
     try:
         replay(msgs, 2, 500_000_000, pipe, tracker)      # warm up: caches, first epochs
+        localpoly._WEIGHTS.clear()  # the fit-weight memo: bounded (_CACHE_SIZE), not state
         gc.collect()
         before = tracemalloc.get_traced_memory()[0]
         n_rows = len(replay(msgs, 4, 500_000_000, pipe, tracker)[2])  # the same state later
+        localpoly._WEIGHTS.clear()
         gc.collect()
         grown = tracemalloc.get_traced_memory()[0] - before
     finally:

@@ -154,8 +154,10 @@ class CrewNode(Node):
 
 
 def _parser() -> argparse.ArgumentParser:
+    from ergorow_ros.offline.commands import HelpFormatter
+
     p = argparse.ArgumentParser(
-        prog='ergorow crew', formatter_class=argparse.RawDescriptionHelpFormatter,
+        prog='ergorow crew', formatter_class=HelpFormatter,
         description='Crew synchronisation, stroke by stroke: catch and finish offsets '
                     'against the stroke seat or the crew mean, rate and ratio spread, '
                     'force-curve similarity, work and power shares (docs/crew.md). Live: '
