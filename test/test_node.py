@@ -641,6 +641,59 @@ def test_replay_node_and_listener_in_three_processes(domain, tmp_path):
                                    atol=atol)
 
 
+def test_replay_with_clock_into_a_sim_time_node(domain, tmp_path):
+    """Issue 15 item 6: ``replay --clock --rate 2`` into ``use_sim_time:=true``. The delay is
+    measured on the node clock (the bag's time here), every input is taken and recorded at
+    a simulated log time, and every row comes out. Before: ``delay_s`` compared old stamps
+    with the wall clock (3.2e7 s), and the step timer ran on simulated time. Item 7 on the
+    way: a misspelled ``-p`` is named with the nearest parameter, each stroke gets a log
+    line and the shutdown a summary."""
+    ctx, procs = domain
+    events = scenario_events(strokes=3)
+    write_input_bag(tmp_path / 'input', events)
+    node = start_node(procs, 'ergorow', tmp_path / 'out', '-p', 'use_sim_time:=true',
+                      '-p', 'diagnostics.period_s:=0.25', '-p', 'subject.mas_kg:=80.0')
+    listener = Listener(ctx)
+    listener.spin_until(lambda: listener.torque_sub.get_publisher_count() == 1, 'node up',
+                        procs=procs)
+    replay = start_replay(procs, tmp_path / 'input', '--clock', '100', '--rate', '2',
+                          '--wait-for-subscribers', '1')
+    n_ref = int(finite_rows(offline(events, settings_from_values({}).pipeline)).sum())
+    listener.spin_until(lambda: len(listener.torques) == n_ref,
+                        lambda: f'every torque row ({len(listener.torques)} of {n_ref})', 60.0)
+    assert replay.wait(timeout=30) == 0
+    log = stop(node, signal.SIGINT)
+    assert node.returncode == 0, log
+    first, last = min(e.stamp_ns for e in events), max(e.stamp_ns for e in events)
+    assert ("parameter 'subject.mas_kg' is not a parameter of this node (ignored); "
+            "did you mean 'subject.mass_kg'?") in log
+    summaries = sum(s.name == 'ergorow/stroke' for m in BagReader(tmp_path / 'out').messages(
+        topics=['/strokes']) for s in convert.decode(m.data, m.msgtype).status)
+    assert summaries >= 1 and log.count(']: stroke ') == summaries, log
+    assert f"shutting down: {n_ref} result rows, {summaries} strokes; joint_states " \
+           f"{sum(e.stream == 'joint_states' for e in events)} received, 0 rejected" in log
+    assert f"bag {tmp_path / 'out'}" in log
+    inputs, delays, clocks = 0, [], set()
+    for msg in BagReader(tmp_path / 'out').messages():
+        if msg.topic in ('/joint_states', '/handle/wrench', '/seat/wrench'):
+            inputs += 1
+            # taken on the simulated clock: within the bag's time (plus a /clock period
+            # and a step of the player's lead), never 0 or the wall clock
+            assert first - 100_000_000 <= msg.log_time_ns <= last + 100_000_000
+        elif msg.topic == '/diagnostics':
+            for status in convert.decode(msg.data, msg.msgtype).status:
+                values = diag_values(status)
+                if 'clock' in values:
+                    clocks.add(values['clock'])
+                    if values['delay_s'] != 'nan':
+                        delays.append(float(values['delay_s']))
+    assert inputs == len(events)
+    assert clocks <= {'sim', 'waiting for /clock'} and 'sim' in clocks
+    # the lag (60 ms), a step (20 ms) and a /clock period (10 ms) of bag time, with room
+    # for scheduling on a loaded machine; the wall clock against these stamps gave 3.2e7 s
+    assert delays and max(delays) < 1.0, delays
+
+
 def test_one_process_hosts_two_ergometers_fed_from_other_processes(domain, tmp_path):
     """``ergorow node --ergometers erg1,erg2``: one process, one executor, two namespaced
     nodes, each fed by its own replay (remapped into its namespace) and recording its bag."""

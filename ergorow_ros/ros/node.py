@@ -38,6 +38,7 @@ from geometry_msgs.msg import WrenchStamped
 import numpy as np
 import rclpy
 from rclpy.callback_groups import CallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
@@ -49,11 +50,18 @@ from rclpy.subscription import Subscription
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 
+from ergorow_ros.analytics.metrics import StrokeSummary
 from ergorow_ros.errors import ErgorowError
 from ergorow_ros.msgs import cdr, convert
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
 from ergorow_ros.ros.node_sinks import open_node_recording, open_rerun
-from ergorow_ros.ros.parameters import SPECS, NodeSettings, settings_from_values, validate
+from ergorow_ros.ros.parameters import (
+    SPECS,
+    NodeSettings,
+    settings_from_values,
+    unknown_parameters,
+    validate,
+)
 from ergorow_ros.stream.feed import InputCounters, InputQueue
 from ergorow_ros.stream.health import Health, OutputCounters
 from ergorow_ros.stream.pipeline import STREAMS, Pipeline, pop_all
@@ -77,6 +85,10 @@ INPUTS = ((JOINT_STATES, JointState), (HANDLE_WRENCH, WrenchStamped),
           (SEAT_WRENCH, WrenchStamped), (STRETCHER_WRENCH, WrenchStamped))
 """Input topics (relative) and their message types."""
 BEHIND_FRACTION = 0.5
+STEADY = Clock(clock_type=ClockType.STEADY_TIME)
+"""The clock of the step and diagnostics timers: draining the middleware is wall-clock work,
+so it goes on at its pace under ``use_sim_time`` too, whether ``/clock`` ticks, stalls,
+runs fast (``replay --rate``) or goes back (``replay --loop``)."""
 """A step that takes this fraction of ``qos.depth`` from a topic reports falling behind."""
 
 
@@ -138,6 +150,10 @@ class ErgorowNode(Node):
         values = {spec.name: self.declare_parameter(spec.name, spec.declared_default,
                                                     spec.descriptor()).value
                   for spec in SPECS}
+        # rclpy keeps the overrides of the command line and params files here; one the
+        # node never declares is ignored without a word (no public accessor lists them)
+        for warning in unknown_parameters(self._parameter_overrides, self._parameters):
+            self.get_logger().warning(warning)
         self.settings: NodeSettings = settings_from_values(values)
         s = self.settings
         self.pipeline = Pipeline(s.pipeline, s.params)
@@ -176,10 +192,11 @@ class ErgorowNode(Node):
                 msgtype, topic, self.on_joint_state if wakes else self.on_taken_message, qos,
                 raw=True, callback_group=None if wakes else taken)
             self._taken.append((topic, sub))
-        self._step_timer = (self.create_timer(s.output_period_s, self.on_step_timer)
+        self._step_timer = (self.create_timer(s.output_period_s, self.on_step_timer,
+                                              clock=STEADY)
                             if s.output_period_s > 0 and step_timer else None)
         self._diagnostics_timer = self.create_timer(s.diagnostics_period_s,
-                                                    self.on_diagnostics_timer)
+                                                    self.on_diagnostics_timer, clock=STEADY)
         self.add_post_set_parameters_callback(self.on_parameters_set)
         self.get_logger().info(
             f'lag {self.pipeline.lag_s:.3f} s, step every {s.output_period_s:g} s, inputs '
@@ -214,8 +231,14 @@ class ErgorowNode(Node):
         self.publish_results(results, started)
 
     def take_inputs(self, now_ns: int | None = None) -> None:
-        """The first half of :meth:`step`: take, record, decode and push every input."""
+        """The first half of :meth:`step`: take, record, decode and push every input.
+
+        Under ``use_sim_time`` nothing is taken before the first ``/clock`` message (the
+        inputs stay queued in the middleware), so no input is recorded at log time 0.
+        """
         now_ns = self._now_ns() if now_ns is None else now_ns
+        if now_ns == 0 and self.get_clock().ros_time_is_active:
+            return
         for topic, sub in self._taken:
             try:
                 datas, infos = take_all(sub)
@@ -274,7 +297,7 @@ class ErgorowNode(Node):
             values = ([values[k] for k in keep] if isinstance(values, list) else values[keep])
         if topic != STRETCHER_WRENCH and topic != JOINT_STATES:
             values = values[:, :3]
-        self._queue.add_batch(stream, stamps, labels, values, now_ns)
+        self._queue.add_batch(stream, stamps, labels, values, self._arrival_ns(now_ns))
 
     def _while_up(self, action: Callable[..., None], *args: object) -> None:
         """Run ``action``; if it fails because a signal shut the context down, stop quietly."""
@@ -301,7 +324,9 @@ class ErgorowNode(Node):
         self.outputs.messages += count
         self.outputs.rows += len(results)
         self.outputs.strokes += len(report.summaries)
-        self.outputs.delay_s = (time.time_ns() - int(results.stamp_ns[-1])) * 1e-9
+        for summary in report.summaries:
+            self.get_logger().info(stroke_line(summary))
+        self.outputs.delay_s = (now_ns - int(results.stamp_ns[-1])) * 1e-9
         if self.rerun is not None:
             self.rerun.log_live(results)
             marks = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in report.events]
@@ -336,6 +361,7 @@ class ErgorowNode(Node):
         backlog = {stream: c.period_backlog() for stream, c in self.inputs.items()}
         diag = self.pipeline.diagnostics()
         extra = {'recording': str(self.writer.path) if self.writer else 'off',
+                 'clock': self._clock_state(),
                  'rerun': self.settings.rerun_mode,
                  'step_ms_mean': round(1e3 * total_s / steps, 3) if steps else 0.0,
                  'step_ms_max': round(1e3 * longest_s, 3),
@@ -359,13 +385,54 @@ class ErgorowNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def _clock_state(self) -> str:
+        """'system', 'sim' (``use_sim_time``, ``/clock`` received) or 'waiting for /clock'."""
+        if not self.get_clock().ros_time_is_active:
+            return 'system'
+        return 'sim' if self._now_ns() else 'waiting for /clock'
+
+    def _arrival_ns(self, now_ns: int) -> int:
+        """The arrival time of inputs taken at node-clock time ``now_ns``.
+
+        The node clock (the bag's log times), except under ``use_sim_time`` with ``/clock``
+        active: simulated time stands still, runs fast or goes back with the player, while
+        stalls are about whether data still arrives, so arrivals use the system clock.
+        """
+        return time.time_ns() if self.get_clock().ros_time_is_active else now_ns
+
+    def shutdown_summary(self) -> str:
+        """One line for the end of the run: rows, strokes, inputs, rejections, the bag."""
+        diag = self.pipeline.diagnostics()
+        parts = [f'{self.outputs.rows} result rows, {self.outputs.strokes} strokes']
+        for stream, counters in self.inputs.items():
+            if not counters.received and stream == 'stretcher':
+                continue
+            rejected = int(diag.get(stream, {}).get('rejected', 0))
+            parts.append(f'{stream} {counters.received} received, {rejected} rejected, '
+                         f'{counters.lost} lost, {counters.callback_errors} undecodable')
+        if self.outputs.errors:
+            parts.append(f'{self.outputs.errors} failed steps ({self.outputs.last_error})')
+        parts.append(f"bag {self.writer.path if self.writer else 'off'}")
+        return '; '.join(parts)
+
     def destroy_node(self) -> None:
-        """Close the bag (summary, metadata.yaml) and the Rerun sink, then the node."""
+        """Log the shutdown summary, close the bag and the Rerun sink, then the node."""
+        try:
+            self.get_logger().info('shutting down: ' + self.shutdown_summary())
+        except Exception:  # the logger of a context already shut down: print nothing
+            pass
         if self.writer is not None:
             self.writer.close()
         if self.rerun is not None:
             self.rerun.close()
         super().destroy_node()
+
+
+def stroke_line(s: StrokeSummary) -> str:
+    """The log line of one completed stroke (the PM5's figures and the peak force)."""
+    return (f'stroke {s.index}: {s.rate_spm:.1f} spm, drive {s.drive_s:.2f} s, ratio '
+            f'{s.ratio:.2f}, length {s.drive_length_m:.2f} m, peak force {s.peak_force_n:.0f} N, '
+            f'work {s.work_j:.0f} J, power {s.stroke_power_w:.0f} W')
 
 
 def build_nodes(ergometers: Sequence[str] = (), *, context: Context | None = None,
@@ -396,7 +463,7 @@ def build_nodes(ergometers: Sequence[str] = (), *, context: Context | None = Non
             if node.settings.output_period_s > 0:
                 periods.setdefault(node.settings.output_period_s, []).append(node)
         for period, group in periods.items():
-            group[0].create_timer(period, lambda group=group: step_all(group))
+            group[0].create_timer(period, lambda group=group: step_all(group), clock=STEADY)
     return nodes
 
 

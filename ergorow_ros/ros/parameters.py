@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+import difflib
 import math
 from pathlib import Path
 
@@ -152,6 +153,26 @@ SPECS: tuple[Spec, ...] = (
 """Every parameter of the node, in declaration order."""
 
 SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
+
+
+def unknown_parameters(given: Iterable[str], known: Iterable[str]) -> list[str]:
+    """One warning per name in ``given`` that is not in ``known``, naming the nearest.
+
+    rclpy ignores an override of a parameter the node never declares (a misspelled
+    ``-p`` or a stale line of a params file), so the node says so.
+
+    >>> unknown_parameters(['subject.mas_kg', 'use_sim_time'],
+    ...                    ['subject.mass_kg', 'use_sim_time'])  # doctest: +NORMALIZE_WHITESPACE
+    ["parameter 'subject.mas_kg' is not a parameter of this node (ignored);
+      did you mean 'subject.mass_kg'?"]
+    """
+    names = sorted(set(known))
+    out = []
+    for name in sorted(set(given) - set(names)):
+        near = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+        hint = f"; did you mean '{near[0]}'?" if near else ' (ergorow node --help lists them)'
+        out.append(f"parameter '{name}' is not a parameter of this node (ignored){hint}")
+    return out
 
 
 def _problem(spec: Spec, value: object) -> str | None:
