@@ -36,6 +36,7 @@ ergorow:
       output_depth: 10
     output:
       period_s: 0.02           # 0 = one pipeline step per joint-state message
+      marker_rate_hz: 30.0     # rower/markers poses per second of sensor time; 0 = off
     record:
       path: ''                 # '' = off; an existing directory gets ergorow_<date_time>/ per run
       max_bag_size: 0          # bytes; 0 = no split

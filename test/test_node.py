@@ -312,6 +312,15 @@ def test_namespace_topics_and_recording(harness, tmp_path):
     assert counts['/erg1/stretcher/wrench'] == sum(e.stream == 'stretcher' for e in events)
     assert counts['/erg1/kinematics/filtered'] == n_out
     assert counts['/erg1/joint_torques'] == finite_rows(ref).sum() == len(h.got['joint_torques'])
+    # rower/markers: one pose per 1/30 s bin of sensor time, the first row of each bin
+    # drawn when its q is finite (Foxglove and RViz read it; read back with rosbags)
+    bins = ref.stamp_ns // round(1e9 / 30.0)
+    first = np.r_[True, bins[1:] != bins[:-1]] & np.isfinite(ref.q).all(axis=1)
+    assert counts['/erg1/rower/markers'] == first.sum() > 0
+    with AnyReader([tmp_path / 'bag']) as bag:
+        conns = [c for c in bag.connections if c.topic == '/erg1/rower/markers']
+        arrays = [bag.deserialize(raw, c.msgtype) for c, _, raw in bag.messages(conns)]
+    assert {m.header.frame_id for a in arrays for m in a.markers} == {'ergometer'}
     sent = [e for e in events if e.stream == 'joint_states']
     recorded = events_from_bag(tmp_path / 'bag', namespace='/erg1')
     recorded = [e for e in recorded if e.stream == 'joint_states']

@@ -49,10 +49,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.subscription import Subscription
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from ergorow_ros.analytics.metrics import StrokeSummary
 from ergorow_ros.errors import ErgorowError
 from ergorow_ros.msgs import cdr, convert
+from ergorow_ros.msgs.markers import MarkerEncoder
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
 from ergorow_ros.ros.node_sinks import open_node_recording, open_rerun
 from ergorow_ros.ros.parameters import (
@@ -71,6 +73,7 @@ from ergorow_ros.topics import (
     DIAGNOSTICS,
     HANDLE_WRENCH,
     JOINT_STATES,
+    MARKERS,
     SEAT_WRENCH,
     STRETCHER_WRENCH,
     STROKES,
@@ -175,9 +178,13 @@ class ErgorowNode(Node):
         self._output_publishers = {
             topic: self.create_publisher(msgtype, topic, out_qos, event_callbacks=NO_EVENTS)
             for topic, msgtype in (*((t, JointState) for t in OUTPUT_TOPICS),
-                                   (STROKES, DiagnosticArray))}
+                                   (STROKES, DiagnosticArray),
+                                   *(((MARKERS, MarkerArray),) if s.marker_rate_hz else ()))}
+        self.markers = (MarkerEncoder(self.pipeline.params, s.marker_rate_hz)
+                        if s.marker_rate_hz else None)
         self._recorded = {topic: self.resolve_topic_name(topic)
-                          for topic in (*convert.INPUT_TOPICS, *OUTPUT_TOPICS, *EVENT_TOPICS)}
+                          for topic in (*convert.INPUT_TOPICS, *OUTPUT_TOPICS, *EVENT_TOPICS,
+                                        MARKERS)}
         self._diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, out_qos,
                                                   event_callbacks=NO_EVENTS)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=s.depth,
@@ -313,6 +320,8 @@ class ErgorowNode(Node):
         for topic, _, data in encode_results(results):
             by_topic[topic].append(data)
         by_topic[STROKES] += [data for _, data in report_messages(report)]
+        if self.markers is not None:
+            by_topic[MARKERS] = [data for _, data in self.markers.encode(results)]
         count = 0
         for topic, datas in by_topic.items():
             publish = self._output_publishers[topic].publish
@@ -334,6 +343,7 @@ class ErgorowNode(Node):
                       for a in report.alerts]
             if marks:
                 self.rerun.log_events(sorted(marks))
+            self.rerun.log_strokes(report.summaries)
 
     def on_diagnostics_timer(self) -> None:
         """Publish (and record) the per-period diagnostics."""

@@ -17,6 +17,7 @@ from ergorow_ros.msgs.convert import INPUT_TOPICS
 from ergorow_ros.msgs.outputs import EVENT_TOPICS
 from ergorow_ros.msgs.recording import open_recording
 from ergorow_ros.ros.parameters import NodeSettings
+from ergorow_ros.topics import MARKER_ARRAY_TYPE, MARKERS
 from ergorow_ros.viz import RerunLogger
 
 
@@ -49,7 +50,9 @@ def open_node_recording(s: NodeSettings, resolve: Callable[[str], str],
     qos = RELIABLE if s.reliable_inputs else SENSOR_DATA
     return open_recording(run_path(s.record_path, namespace=namespace), resolve=resolve,
                           input_qos=dict.fromkeys(INPUT_TOPICS, (qos,)),
-                          extra_topics=EVENT_TOPICS, max_bag_size=s.max_bag_size,
+                          extra_topics={**EVENT_TOPICS, **({MARKERS: MARKER_ARRAY_TYPE}
+                                                           if s.marker_rate_hz else {})},
+                          max_bag_size=s.max_bag_size,
                           max_bag_duration_s=s.max_bag_duration_s)
 
 

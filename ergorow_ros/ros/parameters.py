@@ -134,6 +134,9 @@ SPECS: tuple[Spec, ...] = (
          'subscriber more than this many messages behind loses the oldest)', (1, 100_000)),
     Spec('output.period_s', 0.02, 'period of the pipeline step (drain inputs, pop, publish) '
          'in s; 0 = one step after every joint-state message', (0.0, 1.0)),
+    Spec('output.marker_rate_hz', 30.0, 'rower/markers (visualization_msgs/MarkerArray: the '
+         'stick rower, seat, rail, stretcher, handle and force arrows for Foxglove and RViz) '
+         'in poses per second of sensor time; 0 = off', (0.0, 1000.0)),
     Spec('record.path', '', "'' = no recording; an existing directory gets a new bag "
          "ergorow_<YYYYmmdd_HHMMSS> per run; any other path is the bag directory itself"),
     Spec('record.max_bag_size', 0, 'split the bag at this many bytes; 0 = never, else >= '
@@ -226,6 +229,7 @@ class NodeSettings:
     depth: int
     output_depth: int
     output_period_s: float
+    marker_rate_hz: float
     record_path: str
     max_bag_size: int | None
     max_bag_duration_s: float | None
@@ -271,7 +275,7 @@ def settings_from_values(values: Mapping[str, object]) -> NodeSettings:
     return NodeSettings(
         pipeline=pipeline, params=segment_params(v), reliable_inputs=v['qos.reliable_inputs'],
         depth=v['qos.depth'], output_depth=v['qos.output_depth'],
-        output_period_s=v['output.period_s'],
+        output_period_s=v['output.period_s'], marker_rate_hz=v['output.marker_rate_hz'],
         record_path=v['record.path'], max_bag_size=v['record.max_bag_size'] or None,
         max_bag_duration_s=v['record.max_bag_duration_s'] or None,
         rerun_mode=v['rerun.mode'], rerun_path=v['rerun.path'], rerun_url=v['rerun.url'],
