@@ -136,7 +136,7 @@ SPECS: tuple[Spec, ...] = (
          'in s; 0 = one step after every joint-state message', (0.0, 1.0)),
     Spec('output.marker_rate_hz', 30.0, 'rower/markers (visualization_msgs/MarkerArray: the '
          'stick rower, seat, rail, stretcher, handle and force arrows for Foxglove and RViz) '
-         'in poses per second of sensor time; 0 = off', (0.0, 1000.0)),
+         'in Hz (poses per second of sensor time); 0 = off', (0.0, 1000.0)),
     Spec('record.path', '', "'' = no recording; an existing directory gets a new bag "
          "ergorow_<YYYYmmdd_HHMMSS> per run; any other path is the bag directory itself"),
     Spec('record.max_bag_size', 0, 'split the bag at this many bytes; 0 = never, else >= '
