@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+import difflib
 import math
 from pathlib import Path
 
@@ -133,6 +134,9 @@ SPECS: tuple[Spec, ...] = (
          'subscriber more than this many messages behind loses the oldest)', (1, 100_000)),
     Spec('output.period_s', 0.02, 'period of the pipeline step (drain inputs, pop, publish) '
          'in s; 0 = one step after every joint-state message', (0.0, 1.0)),
+    Spec('output.marker_rate_hz', 30.0, 'rower/markers (visualization_msgs/MarkerArray: the '
+         'stick rower, seat, rail, stretcher, handle and force arrows for Foxglove and RViz) '
+         'in Hz (poses per second of sensor time); 0 = off', (0.0, 1000.0)),
     Spec('record.path', '', "'' = no recording; an existing directory gets a new bag "
          "ergorow_<YYYYmmdd_HHMMSS> per run; any other path is the bag directory itself"),
     Spec('record.max_bag_size', 0, 'split the bag at this many bytes; 0 = never, else >= '
@@ -152,6 +156,26 @@ SPECS: tuple[Spec, ...] = (
 """Every parameter of the node, in declaration order."""
 
 SPEC_BY_NAME = {spec.name: spec for spec in SPECS}
+
+
+def unknown_parameters(given: Iterable[str], known: Iterable[str]) -> list[str]:
+    """One warning per name in ``given`` that is not in ``known``, naming the nearest.
+
+    rclpy ignores an override of a parameter the node never declares (a misspelled
+    ``-p`` or a stale line of a params file), so the node says so.
+
+    >>> unknown_parameters(['subject.mas_kg', 'use_sim_time'],
+    ...                    ['subject.mass_kg', 'use_sim_time'])  # doctest: +NORMALIZE_WHITESPACE
+    ["parameter 'subject.mas_kg' is not a parameter of this node (ignored);
+      did you mean 'subject.mass_kg'?"]
+    """
+    names = sorted(set(known))
+    out = []
+    for name in sorted(set(given) - set(names)):
+        near = difflib.get_close_matches(name, names, n=1, cutoff=0.6)
+        hint = f"; did you mean '{near[0]}'?" if near else ' (ergorow node --help lists them)'
+        out.append(f"parameter '{name}' is not a parameter of this node (ignored){hint}")
+    return out
 
 
 def _problem(spec: Spec, value: object) -> str | None:
@@ -205,6 +229,7 @@ class NodeSettings:
     depth: int
     output_depth: int
     output_period_s: float
+    marker_rate_hz: float
     record_path: str
     max_bag_size: int | None
     max_bag_duration_s: float | None
@@ -250,7 +275,7 @@ def settings_from_values(values: Mapping[str, object]) -> NodeSettings:
     return NodeSettings(
         pipeline=pipeline, params=segment_params(v), reliable_inputs=v['qos.reliable_inputs'],
         depth=v['qos.depth'], output_depth=v['qos.output_depth'],
-        output_period_s=v['output.period_s'],
+        output_period_s=v['output.period_s'], marker_rate_hz=v['output.marker_rate_hz'],
         record_path=v['record.path'], max_bag_size=v['record.max_bag_size'] or None,
         max_bag_duration_s=v['record.max_bag_duration_s'] or None,
         rerun_mode=v['rerun.mode'], rerun_path=v['rerun.path'], rerun_url=v['rerun.url'],
