@@ -324,11 +324,11 @@ class ErgorowNode(Node):
             by_topic[MARKERS] = [data for _, data in self.markers.encode(results)]
         count = 0
         for topic, datas in by_topic.items():
+            if self.writer is not None:  # first: a signal between the two leaves the bag
+                self.writer.write_many(self._recorded[topic], datas, now_ns)  # complete
             publish = self._output_publishers[topic].publish
             for data in datas:
                 publish(data)
-            if self.writer is not None:
-                self.writer.write_many(self._recorded[topic], datas, now_ns)
             count += len(datas)
         self.outputs.messages += count
         self.outputs.rows += len(results)
