@@ -22,6 +22,16 @@ ergorow:
     sync:
       stall_timeout_s: 2.0     # s without any message of a force stream (node clock): stopped
       max_buffer_s: 10.0       # s of stamps a row may wait for its forces
+      confirm_samples: 3       # samples from a new time (layout) that make a clock jump (switch)
+    plausibility:
+      enabled: true            # false = no plausibility checks
+      handle_force_n: 3000.0
+      seat_force_bw: 3.0       # body weights
+      angle_rate_radps: 60.0
+      handle_speed_mps: 10.0
+      force_rate_nps: 50000.0
+      angle_accel_radps2: 5000.0
+      torque_nm: 5000.0
     input:
       handle_height_m: 0.17    # used when the joint states carry no handle_height
       elbow_flare_deg: 0.0

@@ -162,3 +162,41 @@ def test_encoder_output_is_what_rclpy_reads(k):
     back = cdr.decode_joint_states(datas)
     np.testing.assert_array_equal(back.stamp_ns, stamps)
     np.testing.assert_array_equal(np.reshape(back.position, (30, k)), values[0])
+
+
+@pytest.mark.parametrize('endian', ['little', 'big'])
+def test_a_nanosec_of_1e9_or_more_is_an_invalid_stamp_and_the_others_decode(endian):
+    """Uniform wrench batches (the fast path), mixed ones and joint states alike: the
+    message with nanosec >= 1e9 is not ok, counted as invalid_stamp, never moved by whole
+    seconds; the messages around it decode as alone."""
+    rng = np.random.default_rng(5)
+    encode = serialize_message if endian == 'little' else big_endian
+
+    def with_nanosec(msg, nanosec):
+        msg.header.stamp.nanosec = nanosec
+        return msg
+
+    wrenches = [random_wrench(rng, 9) for _ in range(5)]
+    for w in wrenches:
+        w.header.frame_id = 'ergometer'  # one length and frame: the uniform fast path
+    bad = [with_nanosec(random_wrench(rng, 9), 1_000_000_000),
+           with_nanosec(random_wrench(rng, 9), 4_294_967_295)]
+    for b in bad:
+        b.header.frame_id = 'ergometer'
+    for batch in ([*wrenches[:2], bad[0], *wrenches[2:], bad[1]],
+                  [wrenches[0], random_wrench(rng, 3), bad[0]]):
+        out = cdr.decode_wrenches([encode(m) for m in batch])
+        alone = cdr.decode_wrenches([encode(m) for m in batch if m not in bad])
+        assert out.ok.tolist() == [m not in bad for m in batch]
+        assert out.invalid_stamps == sum(m in bad for m in batch)
+        assert all(reason.startswith('invalid_stamp: ') for _, reason in out.errors)
+        np.testing.assert_array_equal(out.stamp_ns[out.ok], alone.stamp_ns)
+        np.testing.assert_array_equal(out.wrench[out.ok], alone.wrench)
+    joints = [random_joint_state(rng, 7, 7, 0, 0, 9) for _ in range(4)]
+    joints[2] = with_nanosec(joints[2], 1_500_000_000)
+    out = cdr.decode_joint_states([encode(m) for m in joints])
+    assert out.ok.tolist() == [True, True, False, True] and out.invalid_stamps == 1
+    assert out.errors[0][0] == 2 and 'nanosec=1500000000' in out.errors[0][1]
+    np.testing.assert_array_equal(out.stamp_ns[out.ok], [convert.stamp_to_ns(m.header.stamp)
+                                                         for k, m in enumerate(joints)
+                                                         if k != 2])

@@ -18,8 +18,11 @@ of ROS 2's XCDR1 (``rmw_fastrtps``), which ``test/test_cdr.py`` checks against
   ``position``, ``velocity`` and ``effort`` as double sequences.
 
 Decoders never trust a length: a message whose fields run past its end is reported, with
-the reason, and the others decode. Padding bytes are not checked (rclpy leaves them
-uninitialised) and trailing bytes are ignored (rclpy's JointState buffers carry some).
+the reason, and the others decode. A header ``nanosec`` of 1e9 or more is not a time: the
+message is not ok, with a reason starting ``invalid_stamp:`` (``invalid_stamps`` counts
+them), as :func:`~ergorow_ros.stream.clock.stamp_ns` refuses it. Padding bytes are not
+checked (rclpy leaves them uninitialised) and trailing bytes are ignored (rclpy's
+JointState buffers carry some).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import struct
 
 import numpy as np
 
-from ergorow_ros.errors import ErgorowError
+from ergorow_ros.errors import ErgorowError, StampError
 
 _HEADER = 4
 """Bytes of the encapsulation header before the payload."""
@@ -66,6 +69,28 @@ def _joined(datas: Sequence[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return np.frombuffer(b''.join(datas), dtype=np.uint8), starts, lengths
 
 
+def _stamps(st: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nanoseconds of decoded header stamps and the mask of the invalid ones.
+
+    A ``nanosec`` of 1e9 or more is not a time (:class:`~ergorow_ros.errors.StampError`):
+    such a stamp is set to 0 and its message counted as ``invalid_stamp``, never moved by
+    whole seconds.
+    """
+    invalid = st['nanosec'] >= 1_000_000_000
+    stamp = st['sec'].astype(np.int64) * 1_000_000_000 + st['nanosec']
+    if invalid.any():
+        stamp[invalid] = 0
+    return stamp, invalid
+
+
+def _invalid_stamp_errors(st: np.ndarray, invalid: np.ndarray,
+                          index: np.ndarray) -> list[tuple[int, str]]:
+    """(index, reason) of the messages whose stamp ``_stamps`` found invalid."""
+    return [(int(k), f'{StampError.reason}: {StampError(int(sec), int(ns))}')
+            for k, sec, ns in zip(index[invalid], st['sec'][invalid], st['nanosec'][invalid],
+                                  strict=True)]
+
+
 def _gather(buf: np.ndarray, offsets: np.ndarray, width: int) -> np.ndarray:
     """``width`` bytes at each offset, as an (n, width) contiguous uint8 array."""
     return buf[offsets[:, None] + np.arange(width)]
@@ -80,8 +105,9 @@ class Wrenches:
     stamp_ns : (n,) int64 header stamps.
     frame_id : (n,) header frame ids (``''`` where not ok).
     wrench : (n, 6) force x, y, z (N) and torque x, y, z (N m).
-    ok : (n,) bool, the message decoded.
-    errors : (index, reason) of every message that did not.
+    ok : (n,) bool, the message decoded with a valid stamp.
+    errors : (index, reason) of every message that did not; the reason of an invalid stamp
+        starts with ``invalid_stamp:`` (:attr:`invalid_stamps`).
     """
 
     stamp_ns: np.ndarray
@@ -89,6 +115,16 @@ class Wrenches:
     wrench: np.ndarray
     ok: np.ndarray
     errors: list[tuple[int, str]]
+
+    @property
+    def invalid_stamps(self) -> int:
+        """Messages refused for a header nanosec of 1e9 or more (reason ``invalid_stamp``)."""
+        return _count_invalid(self.errors)
+
+
+def _count_invalid(errors: list[tuple[int, str]]) -> int:
+    prefix = StampError.reason + ':'
+    return sum(reason.startswith(prefix) for _, reason in errors)
 
 
 def _uniform_wrenches(datas: Sequence[bytes]) -> Wrenches | None:
@@ -107,10 +143,12 @@ def _uniform_wrenches(datas: Sequence[bytes]) -> Wrenches | None:
         return None
     rows = np.frombuffer(b''.join(datas), dtype=np.uint8).reshape(len(datas), size)
     st = rows[:, _HEADER:_HEADER + 8].copy().view(_STAMP)[:, 0]
+    stamp, invalid = _stamps(st)
     text = frame[4:-1].decode('utf-8', 'replace')
-    return Wrenches(st['sec'].astype(np.int64) * 1_000_000_000 + st['nanosec'],
-                    [text] * len(datas), rows[:, at:at + 48].copy().view('<f8'),
-                    np.ones(len(datas), dtype=bool), [])
+    errors = (_invalid_stamp_errors(st, invalid, np.arange(len(datas))) if invalid.any()
+              else [])
+    return Wrenches(stamp, [text] * len(datas), rows[:, at:at + 48].copy().view('<f8'),
+                    ~invalid, errors)
 
 
 def decode_wrenches(datas: Sequence[bytes]) -> Wrenches:
@@ -147,9 +185,11 @@ def decode_wrenches(datas: Sequence[bytes]) -> Wrenches:
         if not index.size:
             continue
         st = _gather(buf, s, 8).view(_STAMP if end == '<' else _STAMP.newbyteorder('>'))[:, 0]
-        stamp[index] = st['sec'].astype(np.int64) * 1_000_000_000 + st['nanosec']
+        stamp[index], invalid = _stamps(st)
         wrench[index] = _gather(buf, at, 48).view(f'{end}f8')
-        ok[index] = True
+        ok[index] = ~invalid
+        if invalid.any():
+            errors += _invalid_stamp_errors(st, invalid, index)
         size = int(flen[0])
         if (flen == size).all():
             chars = _gather(buf, s + 12, size - 1)
@@ -174,8 +214,9 @@ class JointStates:
     stamp_ns : (n,) int64 header stamps.
     names : per message, its tuple of joint names (``()`` where not ok).
     position : per message, its (k,) positions.
-    ok : (n,) bool, the message decoded.
-    errors : (index, reason) of every message that did not.
+    ok : (n,) bool, the message decoded with a valid stamp.
+    errors : (index, reason) of every message that did not; the reason of an invalid stamp
+        starts with ``invalid_stamp:`` (:attr:`invalid_stamps`).
     """
 
     stamp_ns: np.ndarray
@@ -183,6 +224,11 @@ class JointStates:
     position: list[np.ndarray]
     ok: np.ndarray
     errors: list[tuple[int, str]]
+
+    @property
+    def invalid_stamps(self) -> int:
+        """Messages refused for a header nanosec of 1e9 or more (reason ``invalid_stamp``)."""
+        return _count_invalid(self.errors)
 
 
 def _joint_state_layout(data: bytes) -> tuple[tuple[str, ...], int, int]:
@@ -257,10 +303,12 @@ def decode_joint_states(datas: Sequence[bytes]) -> JointStates:
         heads = np.frombuffer(b''.join(g[_HEADER:_HEADER + 8] for g in group),
                               dtype=_STAMP if end == '<' else _STAMP.newbyteorder('>'))
         index_a = np.asarray(index)
-        stamp[index_a] = heads['sec'].astype(np.int64) * 1_000_000_000 + heads['nanosec']
+        stamp[index_a], invalid = _stamps(heads)
         values = np.frombuffer(b''.join(g[at:at + 8 * count] for g in group),
                                dtype=f'{end}f8').reshape(len(group), count).astype(float)
-        ok[index_a] = True
+        ok[index_a] = ~invalid
+        if invalid.any():
+            errors += _invalid_stamp_errors(heads, invalid, index_a)
         for row, k in enumerate(index):
             names[k] = found
             position[k] = values[row]

@@ -49,7 +49,7 @@ from rclpy.subscription import Subscription
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 
-from ergorow_ros.errors import ErgorowError
+from ergorow_ros.errors import ErgorowError, StampError
 from ergorow_ros.msgs import cdr, convert
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
 from ergorow_ros.ros.node_sinks import open_node_recording, open_rerun
@@ -141,7 +141,7 @@ class ErgorowNode(Node):
         self.settings: NodeSettings = settings_from_values(values)
         s = self.settings
         self.pipeline = Pipeline(s.pipeline, s.params)
-        self.tracker = StrokeTracker(s.params)
+        self.tracker = StrokeTracker(s.params, max_history=0)  # each push returns its own
         self.inputs = {stream: InputCounters() for stream in STREAMS}
         self.outputs = OutputCounters()
         self._queue = InputQueue()
@@ -256,8 +256,12 @@ class ErgorowNode(Node):
         else:
             decoded = cdr.decode_wrenches(datas)
             labels, values = decoded.frame_id, decoded.wrench
+        invalid = decoded.invalid_stamps
+        if invalid:
+            self.pipeline.reject(stream, StampError.reason, invalid)
         for _, reason in decoded.errors:
-            counters.error(reason)
+            if not reason.startswith(StampError.reason):
+                counters.error(reason)
         ok = decoded.ok
         keep = np.flatnonzero(ok) if decoded.errors else None
         if self.writer is not None:
@@ -339,6 +343,7 @@ class ErgorowNode(Node):
                  'rerun': self.settings.rerun_mode,
                  'step_ms_mean': round(1e3 * total_s / steps, 3) if steps else 0.0,
                  'step_ms_max': round(1e3 * longest_s, 3),
+                 **self.tracker.diagnostics(),
                  **{f'backlog.{stream}': n for stream, n in backlog.items()}}
         behind = self.falling_behind(backlog, float(diag['joint_states'].get('waited_s', 0)))
         statuses = self._health.statuses(now - self._last_diagnostics_s, diag, self.inputs,

@@ -31,6 +31,7 @@ from ergorow_ros.model.params import SegmentParams, load_params
 from ergorow_ros.model.scaling import subject_params
 from ergorow_ros.stream.inputs import HandleForceSense, InputConfig
 from ergorow_ros.stream.pipeline import Formulation, PipelineConfig
+from ergorow_ros.stream.plausibility import PlausibilityLimits
 from ergorow_ros.topics import (
     ANATOMICAL_NAMES,
     GENERALIZED_NAMES,
@@ -80,6 +81,11 @@ class Spec:
 
 
 _IN = _PIPE.inputs
+_LIM = PlausibilityLimits()
+PLAUSIBILITY_LIMITS = ('handle_force_n', 'seat_force_bw', 'angle_rate_radps', 'handle_speed_mps',
+                       'force_rate_nps', 'angle_accel_radps2', 'torque_nm')
+"""The fields of :class:`PlausibilityLimits` declared as ``plausibility.<field>``; the
+anatomical ranges keep their defaults (docs/node.md, "Plausibility limits")."""
 SPECS: tuple[Spec, ...] = (
     Spec('subject.preset', 'paper', "segment table: 'paper' (Tables 1-2, scaled by mass / "
          "70 kg and height / 1.70 m) or 'de_leva' (de Leva 1996)", choices=('paper', 'de_leva')),
@@ -108,6 +114,25 @@ SPECS: tuple[Spec, ...] = (
     Spec('sync.max_buffer_s', _PIPE.max_buffer_s, 'bound of every input buffer in s of stamp '
          'time: rows waiting this long for a force go out without it; must exceed '
          'window_s + stall_timeout_s', (0.5, 600.0)),
+    Spec('sync.confirm_samples', _PIPE.confirm_samples, 'samples continuing from a new time '
+         '(or in a new joint-state layout) that confirm a clock jump (a layout switch); '
+         'fewer are stamp outliers (a stray message), rejected alone', (2, 1000)),
+    Spec('plausibility.enabled', True, 'reject implausible input samples and flag '
+         'implausible result rows (docs/node.md, "Plausibility limits"); false = no checks'),
+    Spec('plausibility.handle_force_n', _LIM.handle_force_n, 'bound of |F_handle|, N',
+         (1.0, 1e6)),
+    Spec('plausibility.seat_force_bw', _LIM.seat_force_bw, 'bound of |F_seat| in body '
+         'weights (model mass times g)', (0.1, 100.0)),
+    Spec('plausibility.angle_rate_radps', _LIM.angle_rate_radps, 'bound of a segment angular '
+         'speed, rad/s (inputs q1..q4 and the rows)', (0.1, 1e4)),
+    Spec('plausibility.handle_speed_mps', _LIM.handle_speed_mps, 'bound of the hand speed, '
+         'm/s', (0.01, 1e3)),
+    Spec('plausibility.force_rate_nps', _LIM.force_rate_nps, 'bound of the rate of change of '
+         'every force component, N/s', (1.0, 1e9)),
+    Spec('plausibility.angle_accel_radps2', _LIM.angle_accel_radps2, 'bound of the estimated '
+         'angular accelerations of the rows, rad/s^2', (1.0, 1e9)),
+    Spec('plausibility.torque_nm', _LIM.torque_nm, 'bound of every paper torque and '
+         'Newton-Euler moment of the rows, N m', (1.0, 1e9)),
     Spec('input.handle_height_m', _IN.handle_height_m, 'handle height z7 in m when the joint '
          "states have no 'handle_height'", (-0.5, 1.5)),
     Spec('input.elbow_flare_deg', math.degrees(_IN.elbow_flare_rad), 'elbow swivel closure in '
@@ -245,7 +270,11 @@ def settings_from_values(values: Mapping[str, object]) -> NodeSettings:
         gap_factor=v['estimator.gap_factor'], stall_timeout_s=v['sync.stall_timeout_s'],
         max_buffer_s=v['sync.max_buffer_s'], inputs=inputs,
         representation=v['model.representation'],
-        formulations=tuple(v['model.formulations']), frame_id=v['input.frame_id'])
+        formulations=tuple(v['model.formulations']), frame_id=v['input.frame_id'],
+        confirm_samples=v['sync.confirm_samples'],
+        plausibility=PlausibilityLimits(**{name: v[f'plausibility.{name}']
+                                           for name in PLAUSIBILITY_LIMITS})
+        if v['plausibility.enabled'] else None)
     pipeline.sync_config()  # checks the buffer bound against window and stall timeout
     return NodeSettings(
         pipeline=pipeline, params=segment_params(v), reliable_inputs=v['qos.reliable_inputs'],

@@ -362,6 +362,14 @@ class Pipeline:
         """Estimator and synchroniser counters per stream."""
         return self._sync.diagnostics
 
+    def reject(self, stream: str, reason: str, count: int = 1) -> None:
+        """Count ``count`` samples of ``stream`` refused before the pipeline for ``reason``.
+
+        For checks made where the messages are decoded (a header stamp that is not a time,
+        ``invalid_stamp``), so that they are counted as the pipeline's own rejections.
+        """
+        self._reject(stream, reason, count)
+
     def _reject(self, stream: str, reason: str, count: int = 1) -> None:
         if count:
             bucket = self.rejected[stream]
