@@ -7,8 +7,12 @@ STAMP := $(VENV)/.installed
 DEMO_BAG ?= bags/scenario_a
 DEMO_OUT ?= out/demo
 
-# Loopback-only DDS and a project-specific domain, for the demo, the tests and CI.
-export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+# Loopback-only DDS and a project-specific domain, for the demo, the tests and CI: the Fast DDS
+# profile binds 127.0.0.1 only, and SYSTEM_DEFAULT lets it configure discovery (LOCALHOST would
+# make rmw_fastrtps add a transport on every interface). docs/node.md, "Loopback only".
+export FASTRTPS_DEFAULT_PROFILES_FILE ?= $(CURDIR)/config/fastdds_localhost.xml
+export FASTDDS_DEFAULT_PROFILES_FILE ?= $(FASTRTPS_DEFAULT_PROFILES_FILE)
+export ROS_AUTOMATIC_DISCOVERY_RANGE = SYSTEM_DEFAULT
 export ROS_DOMAIN_ID ?= 42
 export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 

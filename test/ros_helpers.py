@@ -125,13 +125,17 @@ def events_from_bag(path, namespace='') -> list[Event]:
 
 @contextmanager
 def localhost_domain(monkeypatch):
-    """A context on LOCALHOST discovery and a domain of this test, which subprocesses started
-    meanwhile inherit; yields (context, list of processes to clean up).
+    """A context on discovery within this machine and a domain of this test, which
+    subprocesses started meanwhile inherit; yields (context, list of processes to clean up).
+
+    Discovery is the session's (conftest.py: the loopback-only profile, ``SYSTEM_DEFAULT``),
+    else ``LOCALHOST``.
 
     The domain is ``ROS_DOMAIN_ID`` when set (the one a shared machine gives this test run);
     otherwise a new one per call, so no participant of an earlier test is discovered.
     """
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'SYSTEM_DEFAULT':
+        monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     monkeypatch.setenv('ROS_DOMAIN_ID', os.environ.get('ROS_DOMAIN_ID')
                        or str(10 + (os.getpid() + next(_RUNS)) % 90))
     monkeypatch.setenv('AMENT_PREFIX_PATH', str(BIN.parent))

@@ -62,10 +62,12 @@ from ergorow_ros.stream.stroke_tracker import StrokeReport, StrokeTracker
 from ergorow_ros.topics import (
     DIAGNOSTICS,
     HANDLE_WRENCH,
+    JOINT_STATE_TYPE,
     JOINT_STATES,
     SEAT_WRENCH,
     STRETCHER_WRENCH,
     STROKES,
+    WRENCH_STAMPED_TYPE,
 )
 
 NODE_NAME = 'ergorow'
@@ -76,6 +78,9 @@ subscriptions keep theirs, which warn about incompatible publishers."""
 INPUTS = ((JOINT_STATES, JointState), (HANDLE_WRENCH, WrenchStamped),
           (SEAT_WRENCH, WrenchStamped), (STRETCHER_WRENCH, WrenchStamped))
 """Input topics (relative) and their message types."""
+INPUT_TYPE_NAMES = {JOINT_STATES: JOINT_STATE_TYPE, HANDLE_WRENCH: WRENCH_STAMPED_TYPE,
+                    SEAT_WRENCH: WRENCH_STAMPED_TYPE, STRETCHER_WRENCH: WRENCH_STAMPED_TYPE}
+"""Input topics (relative) and the type names their publishers must have."""
 BEHIND_FRACTION = 0.5
 """A step that takes this fraction of ``qos.depth`` from a topic reports falling behind."""
 
@@ -333,6 +338,28 @@ class ErgorowNode(Node):
                        f'{s.pipeline.stall_timeout_s:g} s without one)')
         return out
 
+    def wrong_type_publishers(self) -> dict[str, list[str]]:
+        """Publishers of another message type on an input topic, per stream (from the graph).
+
+        DDS never matches them with the node's subscriptions, so their messages are not
+        received at all; only the ROS graph shows them. One graph query per call
+        (``get_topic_names_and_types``, answered from the local graph cache); the
+        publishers of a topic are listed only when it carries a foreign type.
+        """
+        out: dict[str, list[str]] = {}
+        types = dict(self.get_topic_names_and_types())
+        for topic, _ in self._taken:
+            name = self._recorded[topic]
+            want = INPUT_TYPE_NAMES[topic]
+            if all(t == want for t in types.get(name, ())):
+                continue
+            found = [f'{info.topic_type} from {info.node_namespace.rstrip("/")}/'
+                     f'{info.node_name}' for info in self.get_publishers_info_by_topic(name)
+                     if info.topic_type != want]
+            if found:
+                out[convert.INPUT_SAMPLES[topic][0]] = sorted(found)
+        return out
+
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
         total_s, longest_s, steps = self._step_s
@@ -347,7 +374,8 @@ class ErgorowNode(Node):
                  **{f'backlog.{stream}': n for stream, n in backlog.items()}}
         behind = self.falling_behind(backlog, float(diag['joint_states'].get('waited_s', 0)))
         statuses = self._health.statuses(now - self._last_diagnostics_s, diag, self.inputs,
-                                         self.outputs, extra, behind)
+                                         self.outputs, extra, behind,
+                                         self.wrong_type_publishers())
         self._last_diagnostics_s = now
         now_ns = self._now_ns()
         data = convert.encode(convert.diagnostic_array(now_ns, statuses))

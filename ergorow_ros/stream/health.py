@@ -11,6 +11,9 @@ i.e. the differences since the previous call:
 * ``warn``: samples were rejected (any reason, callback errors included), lost in transport,
   dropped on overflow, a gap or a layout switch restarted the estimator, or result rows
   were flagged implausible in this period (for the node: also a pipeline step that raised);
+  or, whatever else, a publisher of another message type is on the stream's topic
+  (``wrong_type_publishers``: its messages never arrive; a stale stream says so as a
+  warning);
 * ``ok`` otherwise.
 
 The node status takes the worst stream level (a stale stream counts as a warning while
@@ -81,16 +84,21 @@ class Health:
 
     def statuses(self, elapsed_s: float, pipeline_diag: Mapping[str, Mapping[str, object]],
                  inputs: Mapping[str, InputCounters], outputs: OutputCounters,
-                 extra: Mapping[str, object], behind: Sequence[str] = ()) -> list[Status]:
+                 extra: Mapping[str, object], behind: Sequence[str] = (),
+                 wrong_types: Mapping[str, Sequence[str]] | None = None) -> list[Status]:
         """Statuses of the period of ``elapsed_s`` seconds that ends now.
 
         ``behind`` lists why the node is falling behind (queues filling up, rows waiting
         long for forces): the node status is then at least ``warn`` and says so first.
+        ``wrong_types`` lists, per stream, the publishers of another message type on its
+        topic (``'std_msgs/msg/String from /talker'``).
         """
         out = []
+        wrong_types = wrong_types or {}
         for stream in STREAMS:
             values = stream_values(pipeline_diag.get(stream, {}), inputs[stream])
-            out.append(self._stream_status(stream, values, elapsed_s))
+            status = self._stream_status(stream, values, elapsed_s)
+            out.append(_with_wrong_types(status, wrong_types.get(stream, ())))
         counted = [(stream, status) for stream, status in zip(STREAMS, out, strict=True)
                    if not (stream in OPTIONAL_STREAMS and status[1] == 'stale')]
         rows = outputs.rows - self._previous_rows
@@ -143,3 +151,16 @@ class Health:
         else:
             level, text = 'ok', f'{received / elapsed_s:.1f} Hz'
         return f'{self.prefix}: {stream}', level, text, values
+
+
+def _with_wrong_types(status: Status, found: Sequence[str]) -> Status:
+    """``status`` with the publishers of another type on its topic: keys, and a warning."""
+    name, level, text, values = status
+    values = {**values, 'wrong_type_publishers': len(found),
+              'wrong_types': '; '.join(found)}
+    if not found:
+        return name, level, text, values
+    said = f'{len(found)} publishers of another type on the topic ({"; ".join(found)})'
+    if level in ('ok', 'stale'):  # a rate or 'no message yet': the warning replaces it
+        return name, 'warn', said, values
+    return name, level, f'{text}; {said}', values
