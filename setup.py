@@ -36,7 +36,7 @@ setup(
     entry_points={
         'console_scripts': [
             'ergorow = ergorow_ros.cli:main',
-            'ergorow_node = ergorow_ros.ros.node:main',
+            'ergorow_node = ergorow_ros.cli:node_main',
         ],
     },
 )

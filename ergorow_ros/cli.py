@@ -1,4 +1,9 @@
-"""The ``ergorow`` command line: one dispatcher, each subcommand imported when it runs."""
+"""The ``ergorow`` command line: one dispatcher, each subcommand imported when it runs.
+
+Exit codes (docs/cli.md): 0 done, 1 done with problems (listed on stderr), 2 unusable input,
+arguments or output (one line on stderr), 130 interrupted (SIGINT, Ctrl-C), also while the
+subcommand's modules are still being imported, without a traceback.
+"""
 
 from __future__ import annotations
 
@@ -50,6 +55,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+INTERRUPTED = 130
+"""Exit code after SIGINT: 128 + the signal number, as a shell reports it."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ergorow`` console script."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -62,6 +71,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ErgorowError as exc:
         print(f'ergorow {argv[0]}: error: {exc}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # while importing or running: no traceback
+        return INTERRUPTED
+
+
+def node_main() -> int:
+    """Entry point of the ``ergorow_node`` console script.
+
+    It runs :func:`ergorow_ros.ros.node.main`, imported here so that SIGINT while rclpy
+    loads exits quietly too (code 130).
+    """
+    try:
+        importlib.import_module('ergorow_ros.ros.node').main()
+    except KeyboardInterrupt:
+        return INTERRUPTED
+    return 0
 
 
 if __name__ == '__main__':

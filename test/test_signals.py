@@ -1,0 +1,53 @@
+"""SIGINT during start-up (issue 13 item 8): a quiet exit with code 130, no traceback.
+
+Each command runs as a real subprocess. The signal is sent once a library the command
+imports at start-up is mapped into the process (read from ``/proc/<pid>/maps``), so it lands
+in the middle of the imports: before the fix that printed a KeyboardInterrupt traceback.
+Code 130 (128 + SIGINT) can only come from the start-up path: a node that has started
+handles SIGINT through rclpy and exits 0 (test_node.py), ``ergorow process`` would not be
+done yet either.
+"""
+
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from ros_helpers import BIN
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.skipif(not Path('/proc/self/maps').exists(), reason='needs /proc')
+
+
+def interrupt_while_loading(cmd, library, timeout_s=60.0):
+    """Start ``cmd``, send SIGINT as soon as ``library`` is mapped; (code, stderr)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    maps = Path(f'/proc/{proc.pid}/maps')
+    deadline = time.monotonic() + timeout_s
+    try:
+        while library not in maps.read_text():
+            assert proc.poll() is None, proc.stderr.read().decode()
+            assert time.monotonic() < deadline, f'{library} never loaded'
+            time.sleep(0.001)
+        proc.send_signal(signal.SIGINT)
+        return proc.wait(timeout=timeout_s), proc.stderr.read().decode()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+@pytest.mark.parametrize(('cmd', 'library'), [
+    ([str(BIN / 'ergorow'), 'process', str(ROOT / 'bags' / 'scenario_a'), '-o', '{tmp}'],
+     '_multiarray_umath'),
+    ([str(BIN / 'ergorow'), 'node'], '_rclpy_pybind11'),
+    ([str(BIN / 'ergorow_node')], '_rclpy_pybind11'),
+], ids=['ergorow process', 'ergorow node', 'ergorow_node'])
+def test_sigint_during_imports_exits_quietly_with_130(cmd, library, tmp_path):
+    code, stderr = interrupt_while_loading([a.format(tmp=tmp_path) for a in cmd], library)
+    assert code == 130, stderr
+    assert 'Traceback' not in stderr and 'KeyboardInterrupt' not in stderr, stderr
