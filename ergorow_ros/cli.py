@@ -71,6 +71,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ErgorowError as exc:
         print(f'ergorow {argv[0]}: error: {exc}', file=sys.stderr)
         return 2
+    except OSError as exc:  # a path the command could not read or write
+        where = f'{exc.filename}: ' if exc.filename else ''
+        print(f'ergorow {argv[0]}: error: {where}{exc.strerror or exc}', file=sys.stderr)
+        return 2
     except KeyboardInterrupt:  # while importing or running: no traceback
         return INTERRUPTED
 

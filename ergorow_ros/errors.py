@@ -31,6 +31,15 @@ class BagError(ErgorowError):
         super().__init__(f'{path}: {reason}')
 
 
+class OutputError(ErgorowError):
+    """An output path cannot be written: the message names the path and the reason."""
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = path
+        self.reason = reason
+        super().__init__(f'cannot write {path}: {reason}')
+
+
 class C3DError(ErgorowError):
     """A C3D file cannot be imported; the message names the file and what is wrong."""
 

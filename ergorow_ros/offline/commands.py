@@ -197,7 +197,7 @@ def run_process(argv: Sequence[str]) -> int:
     p.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
     add_pipeline_options(p)
     args = p.parse_args(argv)
-    from ergorow_ros.offline.process import process_bag
+    from ergorow_ros.offline.process import process_bag, summary_problems
 
     summary = process_bag(args.bag, args.output, config=pipeline_config(args),
                           rerun=not args.no_rerun, progress=not args.quiet,
@@ -205,7 +205,14 @@ def run_process(argv: Sequence[str]) -> int:
                           marker_rate_hz=args.marker_rate,
                           compression=None if args.compression == 'none' else args.compression)
     print_summary(summary)
-    return 0
+    return warn('process', summary_problems(summary))
+
+
+def warn(command: str, problems: Sequence[str]) -> int:
+    """Print each problem as one warning line on stderr; exit code 1 if any, else 0."""
+    for problem in problems:
+        print(f'ergorow {command}: warning: {problem}', file=sys.stderr)
+    return 1 if problems else 0
 
 
 def run_synth(argv: Sequence[str]) -> int:

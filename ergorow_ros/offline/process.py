@@ -14,14 +14,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
+import os
 from pathlib import Path
 import time
 
+import numpy as np
 from tqdm import tqdm
 
 from ergorow_ros.analytics import StrokeSummary
 from ergorow_ros.bag import BagMessage, BagReader, BagWriter
-from ergorow_ros.errors import BagError, ParameterError
+from ergorow_ros.errors import BagError, OutputError, ParameterError
 from ergorow_ros.model.params import SegmentParams
 from ergorow_ros.msgs import convert
 from ergorow_ros.msgs.markers import DEFAULT_RATE_HZ, MarkerEncoder
@@ -31,7 +33,15 @@ from ergorow_ros.stream.feed import InputCounters, InputQueue
 from ergorow_ros.stream.pipeline import STREAMS, Pipeline, PipelineConfig
 from ergorow_ros.stream.results import Results
 from ergorow_ros.stream.stroke_tracker import StrokeReport, StrokeTracker
-from ergorow_ros.topics import DIAGNOSTICS, JOINT_STATES, MARKER_ARRAY_TYPE, MARKERS, STROKES
+from ergorow_ros.topics import (
+    DIAGNOSTICS,
+    JOINT_STATE_TYPE,
+    JOINT_STATES,
+    MARKER_ARRAY_TYPE,
+    MARKERS,
+    STROKES,
+    WRENCH_STAMPED_TYPE,
+)
 
 CHUNK_NS = 500_000_000
 """Inputs are pushed to the pipeline in chunks of this much log time."""
@@ -73,6 +83,84 @@ def find_namespace(topics: Iterable[str]) -> str:
         raise BagError('bag', f'has {what} {JOINT_STATES} topics; process one ergometer per '
                        f'bag (topics: {sorted(topics)})')
     return found[0]
+
+
+def output_dir(out_dir: str | Path, inputs: Iterable[str | Path]) -> Path:
+    """Create ``out_dir`` (parents too) for outputs made from the bags ``inputs``.
+
+    Raises
+    ------
+    OutputError
+        ``out_dir`` is one of the inputs or inside one (the outputs would be written into
+        the bag they are read from), is a regular file, or cannot be created or written
+        (read-only, under ``/proc``, ...); the message names the path and the reason.
+    """
+    out = Path(out_dir)
+    resolved = out.resolve()
+    for bag in map(Path, inputs):
+        bag = bag.resolve()
+        if resolved == bag or bag in resolved.parents:
+            raise OutputError(out, f'it is the input bag {bag} or inside it; choose another '
+                                   'directory')
+    if out.exists() and not out.is_dir():
+        raise OutputError(out, 'it is a file, not a directory')
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(out, err.strerror or str(err)) from None
+    system = [top for top in (Path('/proc'), Path('/sys'))
+              if resolved == top or top in resolved.parents]
+    if system:
+        raise OutputError(out, f'{system[0]} holds no files of ours')
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise OutputError(out, 'the directory is not writable')
+    return out
+
+
+def _input_types(reader: BagReader, topics: Mapping[str, str]) -> list[str]:
+    """Check the types of the bag's input topics; the wrench topics of another type.
+
+    ``topics`` maps the bag's input topic names to their relative names. Those of another
+    type than their role's are returned (and are not fed: the problem is listed).
+
+    Raises
+    ------
+    BagError
+        The joint-state topic is of another type: nothing can be computed.
+    """
+    wrong = []
+    for topic, role in topics.items():
+        info = reader.topics.get(topic)
+        want = JOINT_STATE_TYPE if role == JOINT_STATES else WRENCH_STAMPED_TYPE
+        if info is None or info.msgtype == want:
+            continue
+        if role == JOINT_STATES:
+            raise BagError(reader.path, f'{topic} is {info.msgtype}, not {want}; nothing to '
+                                        'compute')
+        wrong.append(topic)
+    return wrong
+
+
+def summary_problems(summary: ProcessSummary) -> list[str]:
+    """What makes a run partial, one line each (empty: a complete run).
+
+    The bag's damage and unused topics, undecodable input messages, input streams without
+    a message, and rows whose torques are all NaN (joint states without forces, say).
+    """
+    problems = list(summary.problems)
+    if summary.decode_errors:
+        problems.append(f'{summary.decode_errors} input messages could not be decoded')
+    missing = [stream for stream in ('handle', 'seat')
+               if not summary.diagnostics.get(stream, {}).get('accepted')]
+    if missing:
+        problems.append(f"no accepted {' or '.join(missing)} forces: the torques that need "
+                        'them are NaN')
+    res = summary.results
+    if not len(res):
+        problems.append('no result rows')
+    elif not np.isfinite(res.torques).any():
+        problems.append(f'all {len(res)} result rows have NaN torques')
+    return problems
 
 
 def _chunks(messages: Iterator[BagMessage]) -> Iterator[list[BagMessage]]:
@@ -237,33 +325,46 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     of ``rower/markers`` in poses per second of sensor time (0: no markers);
     ``compression`` the output bag's chunk compression (``'zstd'``, ``'lz4'`` or None).
 
+    A wrench topic of another type than WrenchStamped is neither fed (its force is missing)
+    nor copied, and is listed in ``problems``.
+
     Raises
     ------
     BagError
-        If the input is not a bag at all, has no joint-state topic, or the output exists.
+        If the input is not a bag at all, has no joint-state topic, its joint states are
+        of another type, or the output exists.
+    OutputError
+        If ``out_dir`` is the input or inside it, a file, or cannot be written.
     """
     started = time.perf_counter()
     reader = BagReader(bag_path)
     namespace = find_namespace(reader.topics)
     name = Path(bag_path).name.removesuffix('.mcap')
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     pipeline = Pipeline(config or PipelineConfig.offline(), params)
     tracker = StrokeTracker(pipeline.params)
     feeder = _Feeder(pipeline, namespace)
+    wrong_types = _input_types(reader, feeder.topics)
+    out_dir = output_dir(out_dir, [bag_path])
     if not (marker_rate_hz >= 0):
         raise ParameterError('marker_rate_hz', marker_rate_hz, 'must be >= 0 (0: no markers)')
     markers = MarkerEncoder(pipeline.params, marker_rate_hz) if marker_rate_hz else None
     writer, replaced = _open_output(reader, out_dir / name, namespace, feeder.topics,
                                     markers is not None, compression)
+    for topic in wrong_types:  # neither decoded nor copied (the output declares the type)
+        del feeder.topics[topic]
+        replaced.add(topic)
     summary = ProcessSummary(bag=out_dir / name, rrd=None, namespace=namespace,
-                             problems=list(reader.problems))
+                             problems=[*reader.problems, *(
+                                 f'{t} is {reader.topics[t].msgtype}, not '
+                                 f'{WRENCH_STAMPED_TYPE}: not used, not copied'
+                                 for t in wrong_types)])
     bar = tqdm(total=reader.message_count, unit='msg', disable=not progress,
                desc=f'ergorow process {name}')
     with writer:
         summary.results = _run(reader, writer, replaced, feeder, tracker, markers, summary,
                                bar)
     bar.close()
+    summary.replaced -= sum(reader.topics[t].message_count for t in wrong_types)
     summary.strokes = tracker.summaries
     summary.partial_strokes = len(tracker.partials)
     summary.alerts = sum(1 for a in tracker.alerts if a.kind == 'start')

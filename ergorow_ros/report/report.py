@@ -17,6 +17,10 @@ metrics of every bag side by side.
 Besides the paper's figures, ``ne_vs_paper_<bag>.png`` sets the Newton-Euler net joint
 moments (x components; shoulder and elbow summed over the two arms, as T5 and T7 are) beside
 the paper torques of the same joints (docs/newton_euler.md, docs/paper_vs_newton_euler.md).
+
+A bag that cannot be used (not a bag, joint states of another type, no complete stroke) is
+left out with a warning on stderr and the exit code is 1; with none left, or an output
+directory that cannot be written, 2 (docs/cli.md).
 """
 
 from __future__ import annotations
@@ -33,10 +37,10 @@ import tempfile
 
 import numpy as np
 
-from ergorow_ros.errors import ParameterError
+from ergorow_ros.errors import BagError, ParameterError
 from ergorow_ros.model import paper_params
 from ergorow_ros.offline.commands import HelpFormatter, add_input_options, input_config
-from ergorow_ros.offline.process import process_bag
+from ergorow_ros.offline.process import output_dir, process_bag
 from ergorow_ros.report.catalogue import (
     BagProfile,
     FigureEntry,
@@ -163,18 +167,24 @@ def run_report(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ergorow report`` (see the module docstring); returns the exit code."""
     args = build_parser().parse_args(argv)
     labels = _labels(args.bags, args.label)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(args.output, args.bags)
     params = paper_params()
     config = PipelineConfig(inputs=input_config(args))
     bags, skipped = [], []
     for bag, label in zip(args.bags, labels, strict=True):
         with tempfile.TemporaryDirectory(prefix='ergorow-report-') as tmp:
-            summary = process_bag(bag, tmp, config=config, params=params, rerun=False,
-                                  progress=not args.quiet)
+            try:
+                summary = process_bag(bag, tmp, config=config, params=params, rerun=False,
+                                      progress=not args.quiet)
+            except BagError as err:
+                skipped.append(f'{bag}: {err.reason}')
+                print(f'ergorow report: warning: {bag}: {err.reason}, left out',
+                      file=sys.stderr)
+                continue
         if not summary.strokes:
             skipped.append(f'{bag}: no complete stroke ({summary.partial_strokes} partial)')
-            print(f'ergorow report: {bag}: no complete stroke, left out', file=sys.stderr)
+            print(f'ergorow report: warning: {bag}: no complete stroke, left out',
+                  file=sys.stderr)
             continue
         bags.append(bag_profile(label, Path(bag), summary.results, summary.strokes, params))
     if not bags:
@@ -187,4 +197,4 @@ def run_report(argv: Sequence[str] | None = None) -> int:
     write_index(out / 'index.html', bags, entries, skipped)
     print(f'ergorow report: {len(entries)} figures, index.html and summary.csv in {out} '
           f'({", ".join(b.legend for b in bags)})')
-    return 0
+    return 1 if skipped else 0

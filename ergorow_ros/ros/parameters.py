@@ -114,7 +114,7 @@ SPECS: tuple[Spec, ...] = (
     Spec('sync.max_buffer_s', _PIPE.max_buffer_s, 'bound of every input buffer in s of stamp '
          'time: rows waiting this long for a force go out without it; must exceed '
          'window_s + stall_timeout_s', (0.5, 600.0)),
-    Spec('sync.confirm_samples', _PIPE.confirm_samples, 'samples continuing from a new time '
+    Spec('sync.confirm_samples', _PIPE.confirm_samples, 'messages continuing from a new time '
          '(or in a new joint-state layout) that confirm a clock jump (a layout switch); '
          'fewer are stamp outliers (a stray message), rejected alone', (2, 1000)),
     Spec('plausibility.enabled', True, 'reject implausible input samples and flag '
