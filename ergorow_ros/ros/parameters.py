@@ -122,7 +122,7 @@ SPECS: tuple[Spec, ...] = (
     Spec('plausibility.handle_force_n', _LIM.handle_force_n, 'bound of |F_handle|, N',
          (1.0, 1e6)),
     Spec('plausibility.seat_force_bw', _LIM.seat_force_bw, 'bound of |F_seat| in body '
-         'weights (model mass times g)', (0.1, 100.0)),
+         'weights (model mass times g; dimensionless)', (0.1, 100.0)),
     Spec('plausibility.angle_rate_radps', _LIM.angle_rate_radps, 'bound of a segment angular '
          'speed, rad/s (inputs q1..q4 and the rows)', (0.1, 1e4)),
     Spec('plausibility.handle_speed_mps', _LIM.handle_speed_mps, 'bound of the hand speed, '
