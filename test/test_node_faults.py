@@ -155,9 +155,9 @@ def test_every_fault_class_is_said_and_costs_no_valid_row(monkeypatch, tmp_path)
             return diag_values(found[0]) if found else {}
 
         spin_until(ex, lambda: torque_sub.get_publisher_count() == 1
-                   and status('seat').get('wrong_type_publishers') == '1', 'node up, the '
-                   'wrong type said', procs=procs)
-        assert status('seat')['wrong_types'] == 'std_msgs/msg/String from /listener'
+                   and status('seat').get('wrong_types') == 'std_msgs/msg/String from '
+                   '/listener', 'node up, the wrong type said', procs=procs)
+        assert status('seat')['wrong_type_publishers'] == '1'
         assert wrong.get_subscription_count() == 0  # DDS never matches the wrong type
         replay = start(procs, [sys.executable, '-m', 'ergorow_ros.ros.replay',
                                str(tmp_path / 'faults'), '--wait-for-subscribers', '1'])

@@ -46,6 +46,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 
@@ -353,8 +354,8 @@ class ErgorowNode(Node):
             want = INPUT_TYPE_NAMES[topic]
             if all(t == want for t in types.get(name, ())):
                 continue
-            found = [f'{info.topic_type} from {info.node_namespace.rstrip("/")}/'
-                     f'{info.node_name}' for info in self.get_publishers_info_by_topic(name)
+            found = [f'{info.topic_type} from {_node_of(info)}'
+                     for info in self.get_publishers_info_by_topic(name)
                      if info.topic_type != want]
             if found:
                 out[convert.INPUT_SAMPLES[topic][0]] = sorted(found)
@@ -399,6 +400,13 @@ class ErgorowNode(Node):
         if self.rerun is not None:
             self.rerun.close()
         super().destroy_node()
+
+
+def _node_of(info: TopicEndpointInfo) -> str:
+    """The node of a graph endpoint, ``/ns/name`` (DDS may know the endpoint first)."""
+    if info.node_name.startswith('_NODE_NAME_UNKNOWN'):
+        return 'a node not yet discovered'
+    return f'{info.node_namespace.rstrip("/")}/{info.node_name}'
 
 
 def build_nodes(ergometers: Sequence[str] = (), *, context: Context | None = None,
