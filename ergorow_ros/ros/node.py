@@ -47,12 +47,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
+from rclpy.topic_endpoint_info import TopicEndpointInfo
 from rclpy.utilities import remove_ros_args
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from ergorow_ros.analytics.metrics import StrokeSummary
-from ergorow_ros.errors import ErgorowError
+from ergorow_ros.errors import ErgorowError, StampError
 from ergorow_ros.msgs import cdr, convert
 from ergorow_ros.msgs.markers import MarkerEncoder
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
@@ -72,11 +73,13 @@ from ergorow_ros.stream.stroke_tracker import StrokeReport, StrokeTracker
 from ergorow_ros.topics import (
     DIAGNOSTICS,
     HANDLE_WRENCH,
+    JOINT_STATE_TYPE,
     JOINT_STATES,
     MARKERS,
     SEAT_WRENCH,
     STRETCHER_WRENCH,
     STROKES,
+    WRENCH_STAMPED_TYPE,
 )
 
 NODE_NAME = 'ergorow'
@@ -87,6 +90,9 @@ subscriptions keep theirs, which warn about incompatible publishers."""
 INPUTS = ((JOINT_STATES, JointState), (HANDLE_WRENCH, WrenchStamped),
           (SEAT_WRENCH, WrenchStamped), (STRETCHER_WRENCH, WrenchStamped))
 """Input topics (relative) and their message types."""
+INPUT_TYPE_NAMES = {JOINT_STATES: JOINT_STATE_TYPE, HANDLE_WRENCH: WRENCH_STAMPED_TYPE,
+                    SEAT_WRENCH: WRENCH_STAMPED_TYPE, STRETCHER_WRENCH: WRENCH_STAMPED_TYPE}
+"""Input topics (relative) and the type names their publishers must have."""
 BEHIND_FRACTION = 0.5
 STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 """The clock of the step and diagnostics timers: draining the middleware is wall-clock work,
@@ -160,7 +166,7 @@ class ErgorowNode(Node):
         self.settings: NodeSettings = settings_from_values(values)
         s = self.settings
         self.pipeline = Pipeline(s.pipeline, s.params)
-        self.tracker = StrokeTracker(s.params)
+        self.tracker = StrokeTracker(s.params, max_history=0)  # each push returns its own
         self.inputs = {stream: InputCounters() for stream in STREAMS}
         self.outputs = OutputCounters()
         self._queue = InputQueue()
@@ -286,8 +292,12 @@ class ErgorowNode(Node):
         else:
             decoded = cdr.decode_wrenches(datas)
             labels, values = decoded.frame_id, decoded.wrench
+        invalid = decoded.invalid_stamps
+        if invalid:
+            self.pipeline.reject(stream, StampError.reason, invalid)
         for _, reason in decoded.errors:
-            counters.error(reason)
+            if not reason.startswith(StampError.reason):
+                counters.error(reason)
         ok = decoded.ok
         keep = np.flatnonzero(ok) if decoded.errors else None
         if self.writer is not None:
@@ -364,6 +374,28 @@ class ErgorowNode(Node):
                        f'{s.pipeline.stall_timeout_s:g} s without one)')
         return out
 
+    def wrong_type_publishers(self) -> dict[str, list[str]]:
+        """Publishers of another message type on an input topic, per stream (from the graph).
+
+        DDS never matches them with the node's subscriptions, so their messages are not
+        received at all; only the ROS graph shows them. One graph query per call
+        (``get_topic_names_and_types``, answered from the local graph cache); the
+        publishers of a topic are listed only when it carries a foreign type.
+        """
+        out: dict[str, list[str]] = {}
+        types = dict(self.get_topic_names_and_types())
+        for topic, _ in self._taken:
+            name = self._recorded[topic]
+            want = INPUT_TYPE_NAMES[topic]
+            if all(t == want for t in types.get(name, ())):
+                continue
+            found = [f'{info.topic_type} from {_node_of(info)}'
+                     for info in self.get_publishers_info_by_topic(name)
+                     if info.topic_type != want]
+            if found:
+                out[convert.INPUT_SAMPLES[topic][0]] = sorted(found)
+        return out
+
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
         total_s, longest_s, steps = self._step_s
@@ -375,10 +407,12 @@ class ErgorowNode(Node):
                  'rerun': self.settings.rerun_mode,
                  'step_ms_mean': round(1e3 * total_s / steps, 3) if steps else 0.0,
                  'step_ms_max': round(1e3 * longest_s, 3),
+                 **self.tracker.diagnostics(),
                  **{f'backlog.{stream}': n for stream, n in backlog.items()}}
         behind = self.falling_behind(backlog, float(diag['joint_states'].get('waited_s', 0)))
         statuses = self._health.statuses(now - self._last_diagnostics_s, diag, self.inputs,
-                                         self.outputs, extra, behind)
+                                         self.outputs, extra, behind,
+                                         self.wrong_type_publishers())
         self._last_diagnostics_s = now
         now_ns = self._now_ns()
         data = convert.encode(convert.diagnostic_array(now_ns, statuses))
@@ -443,6 +477,13 @@ def stroke_line(s: StrokeSummary) -> str:
     return (f'stroke {s.index}: {s.rate_spm:.1f} spm, drive {s.drive_s:.2f} s, ratio '
             f'{s.ratio:.2f}, length {s.drive_length_m:.2f} m, peak force {s.peak_force_n:.0f} N, '
             f'work {s.work_j:.0f} J, power {s.stroke_power_w:.0f} W')
+
+
+def _node_of(info: TopicEndpointInfo) -> str:
+    """The node of a graph endpoint, ``/ns/name`` (DDS may know the endpoint first)."""
+    if info.node_name.startswith('_NODE_NAME_UNKNOWN'):
+        return 'a node not yet discovered'
+    return f'{info.node_namespace.rstrip("/")}/{info.node_name}'
 
 
 def build_nodes(ergometers: Sequence[str] = (), *, context: Context | None = None,
