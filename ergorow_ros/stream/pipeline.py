@@ -324,12 +324,14 @@ class Pipeline:
     def _arrivals(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Split the arrival column of :meth:`_with_arrival` off: ``(x, arrival_ns)``."""
         column = x[:, -1]
-        known = ~np.isnan(column)
+        known = column == column  # not NaN
         if not known.any():
             return x[:, :-1], None
-        arrival = np.where(known, np.nan_to_num(column).astype(np.int64)
-                           + (self._arrival_base or 0), t)
-        return x[:, :-1], arrival
+        base = self._arrival_base or 0
+        if known.all():
+            return x[:, :-1], column.astype(np.int64) + base
+        return x[:, :-1], np.where(known, np.where(known, column, 0.0).astype(np.int64) + base,
+                                   t)
 
     def _push_joint(self, t: np.ndarray, x: np.ndarray) -> None:
         """Joint samples ``x``: q, the elbow and hip residuals, the rate channels, arrival."""
