@@ -15,9 +15,12 @@ ergorow:
       representation: 3d       # 3d | 2d
       formulations: [paper, newton_euler]
     estimator:
-      window_s: 0.2
+      mode: adaptive           # adaptive | fixed | channels (fixed per-channel start_windows)
+      window_s: 0.2            # mode fixed
       order: 3
       lag_s: 0.06              # <= window_s / 2
+      start_window_s: 0.25     # modes adaptive, channels: every channel's first window
+      start_windows: []        # e.g. ['q1:0.28', 'handle_fy:0.14'] (an earlier run's windows)
       gap_factor: 3.0
     sync:
       stall_timeout_s: 2.0     # s without any message of a force stream (node clock): stopped

@@ -539,6 +539,10 @@ def test_params_file_loads_every_parameter(monkeypatch):
         node = ErgorowNode(context=ctx)
         overridden = {'estimator.lag_s': 0.05, 'input.name_map': ['enc3:lumbosacral']}
         for name, value in declared.items():
+            if value == [] and name not in overridden:  # an empty array is unset in rclpy
+                with pytest.raises(ParameterUninitializedException):
+                    node.get_parameter(name)
+                continue
             assert node.get_parameter(name).value == overridden.get(name, value), name
         assert node.settings.pipeline.filt.lag_s == 0.05
         assert node.settings.pipeline.inputs.name_map == {'enc3': 'lumbosacral'}

@@ -33,8 +33,13 @@ def localpoly_atol(filt, rate_hz: float, x_max: float, jitter: float = 0.3) -> n
     same order or smaller for smooth data with little noise). V is the Vandermonde matrix of
     the window in tau = (t - t_eval) / h, h = W / 2, tau in [lag / h - 2, lag / h]; its
     condition number is taken for m evenly spaced samples. Two evaluations differ by at most
-    twice that, and the derivatives are c_1 / h and 2 c_2 / h^2.
+    twice that, and the derivatives are c_1 / h and 2 c_2 / h^2. An adaptive filter
+    (``grid_filter``) takes the largest bound over its grid windows, any of which a channel
+    may use (blends of two grid fits add at most the larger of their two errors).
     """
+    if hasattr(filt, 'grid_filter'):
+        return np.max([localpoly_atol(filt.grid_filter(k), rate_hz, x_max, jitter)
+                       for k in range(filt.n_grid)], axis=0)
     h = filt.window_s / 2
     m = window_samples(filt.window_s, rate_hz, jitter)
     lo = filt.lag_s / h - 2.0

@@ -204,6 +204,23 @@ class BagWriter:
             elif log_time_ns - self._last_flush_ns >= self._flush_period_ns:
                 self._flush(log_time_ns)
 
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has run."""
+        return self._closed
+
+    def update_custom_data(self, values: Mapping[str, str]) -> None:
+        """Add or replace ``custom_data`` entries (strings).
+
+        They are written at the next split and at :meth:`close` (metadata.yaml and the
+        ``rosbag2`` metadata record).
+        """
+        with self._lock:
+            self._check_open()
+            data = dict(self._metadata.custom_data or {})
+            data.update({str(k): str(v) for k, v in values.items()})
+            self._metadata.custom_data = data
+
     def flush(self) -> None:
         """Close the open chunk and flush it to the operating system now."""
         with self._lock:

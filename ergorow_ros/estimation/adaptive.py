@@ -356,6 +356,8 @@ class BandwidthTracker:
         self._next_ns: int | None = None
         self._newest_ns: int | None = None
         self._carry: np.ndarray | None = None
+        self.retain_ns = 0
+        """How far before the trim stamp knots are kept (:meth:`trim`), ns."""
 
     def _clear_history(self) -> None:
         self._chunks_t: list[np.ndarray] = []
@@ -582,8 +584,13 @@ class BandwidthTracker:
         return self._windows(self._knot_target[knot])
 
     def trim(self, t_min_ns: int) -> None:
-        """Forget knots that no stamp ``>= t_min_ns`` uses, and old update records."""
-        k = int(np.searchsorted(self._knot_t, t_min_ns, side='right')) - 1
+        """Forget knots that no stamp ``>= t_min_ns - retain_ns`` uses, and old update records.
+
+        ``retain_ns`` (default 0) keeps the windows of stamps already estimated answerable by
+        :meth:`windows_at` while their rows wait downstream (the pipeline sets it to its
+        buffer bound); it changes no estimate.
+        """
+        k = int(np.searchsorted(self._knot_t, t_min_ns - self.retain_ns, side='right')) - 1
         if k > 0:
             self._knot_t = self._knot_t[k:]
             self._knot_g = self._knot_g[k:]

@@ -87,7 +87,7 @@ def bag_results(bag: str | Path, config: PipelineConfig | None = None,
                 params: SegmentParams | None = None) -> BagResults:
     """Process ``bag`` in memory (see the module docstring) and return its results."""
     with tempfile.TemporaryDirectory(prefix='ergorow-export-') as tmp:
-        summary = process_bag(bag, tmp, config=config or PipelineConfig.offline(),
+        summary = process_bag(bag, tmp, config=config or PipelineConfig.adaptive_offline(),
                               params=params, rerun=False, progress=False)
     reader = BagReader(bag)
     ns = summary.namespace

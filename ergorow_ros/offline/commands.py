@@ -2,7 +2,7 @@
 
 Each ``run_<command>(argv)`` parses its arguments (``argv`` without the program and command
 names) and returns the exit status; ``ergorow_ros.cli`` dispatches to them. Option defaults
-are read from the configuration objects (:meth:`PipelineConfig.offline`,
+are read from the configuration objects (:meth:`PipelineConfig.adaptive_offline`,
 :class:`InputConfig`, :class:`SynthConfig`), never written out again here. Modules are
 imported when a command runs, so ``ergorow info`` does not load the pipeline.
 """
@@ -74,20 +74,27 @@ def input_config(args: argparse.Namespace) -> InputConfig:
                        handle_force_sense=args.handle_force_sense)
 
 
+ESTIMATORS = ('adaptive', 'fixed')
+"""Values of ``--estimator``: the adaptive estimator, or one fixed window for all channels."""
+
+
 def add_pipeline_options(parser: argparse.ArgumentParser) -> None:
-    """Options of the pipeline, defaulting to :meth:`PipelineConfig.offline`."""
+    """Options of the pipeline: :meth:`PipelineConfig.adaptive_offline` by default."""
     from ergorow_ros.model.dynamics import Representation
     from ergorow_ros.stream.pipeline import PipelineConfig
 
-    offline = PipelineConfig.offline()
+    offline, fixed = PipelineConfig.adaptive_offline(), PipelineConfig.offline()
     g = parser.add_argument_group('pipeline')
-    g.add_argument('--window-s', type=float, default=offline.filt.window_s, metavar='S',
-                   help='local-polynomial window in s (centred at zero lag: '
-                        'docs/benchmarks.md)')
-    g.add_argument('--order', type=int, default=offline.filt.order, metavar='N',
-                   help='local-polynomial order (dimensionless)')
+    g.add_argument('--estimator', choices=ESTIMATORS, default=ESTIMATORS[0],
+                   help='adaptive: a window per channel chosen from the data, zero phase '
+                        '(docs/benchmarks.md); fixed: one --window-s for every channel')
+    g.add_argument('--window-s', type=float, default=fixed.filt.window_s, metavar='S',
+                   help='local-polynomial window in s of --estimator fixed')
+    g.add_argument('--order', type=int, default=None, metavar='N',
+                   help=f'local-polynomial order (dimensionless; default: '
+                        f'{offline.filt.order} adaptive, {fixed.filt.order} fixed)')
     g.add_argument('--lag-s', type=float, default=None, metavar='S',
-                   help='estimator lag in s (default: window/2, zero-phase, centred)')
+                   help='estimator lag in s (default: zero phase, centred windows)')
     add_input_options(g)
     g.add_argument('--representation', choices=[r.value for r in Representation],
                    default=offline.representation.value,
@@ -97,16 +104,58 @@ def add_pipeline_options(parser: argparse.ArgumentParser) -> None:
 
 
 def pipeline_config(args: argparse.Namespace) -> PipelineConfig:
-    """:meth:`PipelineConfig.offline` with the options of :func:`add_pipeline_options`."""
-    from ergorow_ros.estimation.config import LocalPolyFilter
-    from ergorow_ros.stream.pipeline import Formulation, PipelineConfig
+    """The :class:`PipelineConfig` of the options of :func:`add_pipeline_options`.
 
-    overrides = {}
+    ``--estimator adaptive``: :meth:`PipelineConfig.adaptive_offline` (zero phase), or with
+    ``--lag-s`` the live schedule at that lag; ``fixed``: :meth:`PipelineConfig.offline`
+    with ``--window-s``, ``--order``, ``--lag-s``.
+    """
+    from ergorow_ros.estimation.adaptive import AdaptiveFilter
+    from ergorow_ros.estimation.config import LocalPolyFilter
+    from ergorow_ros.stream.pipeline import ARM_GROUP, Formulation, PipelineConfig
+
+    overrides: dict[str, object] = {'inputs': input_config(args),
+                                    'representation': args.representation}
     if args.paper_only:
         overrides['formulations'] = (Formulation.PAPER,)
-    return PipelineConfig.offline(filt=LocalPolyFilter(args.window_s, args.order, args.lag_s),
-                                  inputs=input_config(args),
-                                  representation=args.representation, **overrides)
+    if args.estimator == 'fixed':
+        order = PipelineConfig.offline().filt.order if args.order is None else args.order
+        return PipelineConfig.offline(filt=LocalPolyFilter(args.window_s, order, args.lag_s),
+                                      **overrides)
+    if args.lag_s is not None:
+        order = PipelineConfig.adaptive().filt.order if args.order is None else args.order
+        return PipelineConfig.adaptive(filt=AdaptiveFilter(order=order, lag_s=args.lag_s,
+                                                           groups=(ARM_GROUP,)), **overrides)
+    if args.order is not None:
+        overrides['filt'] = AdaptiveFilter.offline(order=args.order, groups=(ARM_GROUP,))
+    return PipelineConfig.adaptive_offline(**overrides)
+
+
+def explicit_options(argv: Sequence[str], add_options) -> list[str]:
+    """The options of ``add_options(parser)`` that ``argv`` gives explicitly."""
+    probe = argparse.ArgumentParser(add_help=False, argument_default=argparse.SUPPRESS,
+                                    allow_abbrev=False)
+    add_options(probe)
+    for action in probe._actions:
+        action.default = argparse.SUPPRESS
+    given, _ = probe.parse_known_args(list(argv))
+    return sorted('--' + name.replace('_', '-') for name in vars(given))
+
+
+def online_settings(params_file: str | None):
+    """The live node's pipeline and segment table, from its defaults and ``params_file``.
+
+    The same mapping as the node's (:mod:`ergorow_ros.stream.live_config`), so ``ergorow
+    process --online`` builds the pipeline the node ran.
+    """
+    from ergorow_ros.stream.live_config import (
+        pipeline_from_values,
+        read_params_file,
+        segment_params,
+    )
+
+    values = read_params_file(params_file) if params_file else {}
+    return pipeline_from_values(values), segment_params(values)
 
 
 def stroke_table(strokes: Sequence) -> str:
@@ -164,6 +213,10 @@ def print_summary(summary, out: TextIO | None = None) -> None:
         print(f'  undecodable messages: {summary.decode_errors}', file=out)
     for problem in summary.problems:
         print(f'  problem: {problem}', file=out)
+    from ergorow_ros.stream.bandwidth_report import summary_lines
+
+    for line in summary_lines(summary.estimator, summary.bandwidths) if summary.estimator else ():
+        print(line, file=out)
     print(f'strokes: {len(summary.strokes)} complete, {summary.partial_strokes} partial; '
           f'lumbar alerts: {summary.alerts}', file=out)
     if summary.strokes:
@@ -195,11 +248,30 @@ def run_process(argv: Sequence[str]) -> int:
                    help='also stream to a running viewer, e.g. '
                         'rerun+http://127.0.0.1:9876/proxy')
     p.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
+    p.add_argument('--online', action='store_true',
+                   help="the live node's estimator settings, lag included (its defaults, "
+                        'or --params-file): reproduces what the node published from its '
+                        'recorded inputs')
+    p.add_argument('--params-file', metavar='FILE', default=None,
+                   help='with --online: the node\'s parameter file (as --ros-args '
+                        '--params-file, e.g. config/ergorow_node.yaml); its subject, model, '
+                        'estimator, sync and input parameters apply')
     add_pipeline_options(p)
     args = p.parse_args(argv)
     from ergorow_ros.offline.process import process_bag
 
-    summary = process_bag(args.bag, args.output, config=pipeline_config(args),
+    params = None
+    if args.online:
+        given = explicit_options(argv, add_pipeline_options)
+        if given:
+            p.error(f"--online takes the pipeline settings from the node's parameters; set "
+                    f"them in --params-file instead of {', '.join(given)}")
+        config, params = online_settings(args.params_file)
+    elif args.params_file:
+        p.error('--params-file needs --online')
+    else:
+        config = pipeline_config(args)
+    summary = process_bag(args.bag, args.output, config=config, params=params,
                           rerun=not args.no_rerun, progress=not args.quiet,
                           rerun_spawn=args.rerun_spawn, rerun_connect=args.rerun_connect,
                           marker_rate_hz=args.marker_rate,

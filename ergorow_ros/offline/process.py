@@ -27,6 +27,7 @@ from ergorow_ros.msgs import convert
 from ergorow_ros.msgs.markers import DEFAULT_RATE_HZ, MarkerEncoder
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
 from ergorow_ros.msgs.recording import open_recording
+from ergorow_ros.stream import bandwidth_report as bw
 from ergorow_ros.stream.feed import InputCounters, InputQueue
 from ergorow_ros.stream.pipeline import STREAMS, Pipeline, PipelineConfig
 from ergorow_ros.stream.results import Results
@@ -56,6 +57,13 @@ class ProcessSummary:
     replaced: int = 0
     """Messages on output topics of an earlier run, dropped (they are recomputed)."""
     elapsed_s: float = 0.0
+    estimator: dict = field(default_factory=dict)
+    """The estimator settings (:func:`~ergorow_ros.stream.bandwidth_report.estimator_settings`)."""
+    bandwidths: dict = field(default_factory=dict)
+    """Per channel, the window, target, cutoff, noise and state at the last row
+    (:func:`~ergorow_ros.stream.bandwidth_report.channel_states`)."""
+    windows: dict = field(default_factory=dict)
+    """Per channel, the window (s) of every row of ``results`` (adaptive filters; else {})."""
 
 
 def find_namespace(topics: Iterable[str]) -> str:
@@ -136,7 +144,42 @@ def _diagnostics_message(stamp_ns: int, pipeline: Pipeline, feeder: _Feeder) -> 
         statuses.append((f'ergorow process: {stream}', level,
                          f'accepted {values["accepted"]}, rejected {values["rejected"]}',
                          values))
+    statuses.append(bw.estimator_status(pipeline, 'ergorow process: estimator'))
     return convert.encode(convert.diagnostic_array(stamp_ns, statuses))
+
+
+class _Bandwidths:
+    """The windows of every row and the update history, collected as rows come out.
+
+    Each update goes into the output bag as a ``/diagnostics`` status (the history; the
+    node's recorded ``/diagnostics`` carries the same keys once a period), logged at its
+    stamp on the bag's log clock.
+    """
+
+    def __init__(self, pipeline: Pipeline, writer: BagWriter) -> None:
+        self.pipeline = pipeline
+        self.writer = writer
+        self.windows: list[dict] = []
+
+    def record(self, results: Results, log_offset_ns: int) -> int:
+        """Keep the windows of ``results``; write the updates since the last call."""
+        self.windows.append(bw.windows_now(self.pipeline, results.stamp_ns))
+        count = 0
+        for updates in bw.group_updates(self.pipeline.pop_bandwidth_updates()):
+            stamp = int(updates[0].stamp_ns)
+            msg = convert.diagnostic_array(
+                stamp, [bw.update_status(updates, 'ergorow process: estimator')])
+            self.writer.write(DIAGNOSTICS, convert.encode(msg), stamp + log_offset_ns)
+            count += 1
+        return count
+
+    def joined(self) -> dict:
+        """Per channel, the windows of every row recorded, in order."""
+        import numpy as np
+
+        parts = [w for w in self.windows if w]
+        return {name: np.concatenate([w[name] for w in parts]) for name in parts[0]} \
+            if parts else {}
 
 
 def _write_outputs(writer: BagWriter, namespace: str, results: Results, report: StrokeReport,
@@ -197,13 +240,15 @@ def _run(reader: BagReader, writer: BagWriter, replaced: set[str], feeder: _Feed
     The run's counters go in last, as one ``/diagnostics`` message.
     """
     pipeline = feeder.pipeline
-    lag_ns = round(pipeline.lag_s * 1e9)
+    lag_ns = pipeline.config.filt.lag_ns  # the windows' look-ahead (not the adaptive wait)
     parts: list[Results] = []
+    bandwidths = _Bandwidths(pipeline, writer)
 
     def write(results: Results, report: StrokeReport) -> None:
         parts.append(results)
         summary.outputs += _write_outputs(writer, summary.namespace, results, report,
                                           feeder.clock_offset_ns, lag_ns, markers)
+        summary.outputs += bandwidths.record(results, feeder.clock_offset_ns)
 
     for chunk in _chunks(reader.messages()):
         _copy_inputs(writer, chunk, replaced, summary)
@@ -215,11 +260,13 @@ def _run(reader: BagReader, writer: BagWriter, replaced: set[str], feeder: _Feed
     write(res, tracker.push(res))
     write(Results.empty(), tracker.close())
     results = Results.concatenate(parts)
+    summary.windows = bandwidths.joined()
     if len(results):
         last = int(results.stamp_ns[-1])
         writer.write(DIAGNOSTICS, _diagnostics_message(last, pipeline, feeder),
                      last + lag_ns + feeder.clock_offset_ns)
         summary.outputs += 1
+    writer.update_custom_data(bw.bag_metadata(pipeline))
     return results
 
 
@@ -231,7 +278,12 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                 compression: str | None = 'zstd') -> ProcessSummary:
     """Process ``bag_path`` into ``out_dir``; see the module docstring.
 
-    ``config`` defaults to :meth:`PipelineConfig.offline` (zero lag). With ``rerun`` the
+    ``config`` defaults to :meth:`PipelineConfig.adaptive_offline` (the adaptive estimator
+    at zero lag; ``ergorow process --online`` passes the node's settings). Outputs are
+    logged at their stamp plus the windows' look-ahead (``config.filt.lag_ns``), not the
+    adaptive estimator's wait for its updates; the estimator's settings and final windows
+    go into the bag's ``custom_data`` and its updates onto ``/diagnostics``
+    (:mod:`~ergorow_ros.stream.bandwidth_report`). With ``rerun`` the
     .rrd is written; ``rerun_spawn`` also opens a viewer and ``rerun_connect`` (a
     ``rerun+http://`` URL) also streams to a running one. ``marker_rate_hz`` is the rate
     of ``rower/markers`` in poses per second of sensor time (0: no markers);
@@ -248,7 +300,7 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     name = Path(bag_path).name.removesuffix('.mcap')
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    pipeline = Pipeline(config or PipelineConfig.offline(), params)
+    pipeline = Pipeline(config or PipelineConfig.adaptive_offline(), params)
     tracker = StrokeTracker(pipeline.params)
     feeder = _Feeder(pipeline, namespace)
     if not (marker_rate_hz >= 0):
@@ -269,21 +321,26 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     summary.alerts = sum(1 for a in tracker.alerts if a.kind == 'start')
     summary.diagnostics = pipeline.diagnostics()
     summary.decode_errors = feeder.decode_errors
+    summary.estimator = bw.estimator_settings(pipeline.config.filt)
+    summary.bandwidths = bw.channel_states(pipeline)
     if rerun and len(summary.results):
         summary.rrd = _write_rrd(out_dir / f'{name}.rrd', summary.results, pipeline.params,
-                                 tracker, recording_id, rerun_spawn, rerun_connect)
+                                 tracker, recording_id, rerun_spawn, rerun_connect,
+                                 summary.windows)
     summary.elapsed_s = time.perf_counter() - started
     return summary
 
 
 def _write_rrd(path: Path, results: Results, params: SegmentParams, tracker: StrokeTracker,
-               recording_id: str | None, spawn: bool, connect_url: str | None) -> Path:
+               recording_id: str | None, spawn: bool, connect_url: str | None,
+               windows: Mapping) -> Path:
     from ergorow_ros.viz import RerunLogger
 
     with RerunLogger(rrd_path=path, recording_id=recording_id, spawn=spawn,
                      connect_url=connect_url) as log:
         log.log_static(params)
         log.log_results(results)
+        log.log_bandwidths(results.stamp_ns, windows)
         events = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in tracker.events]
         events += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
                    for a in tracker.alerts]

@@ -54,6 +54,7 @@ from ergorow_ros.msgs import cdr, convert
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
 from ergorow_ros.ros.node_sinks import open_node_recording, open_rerun
 from ergorow_ros.ros.parameters import SPECS, NodeSettings, settings_from_values, validate
+from ergorow_ros.stream.bandwidth_report import bag_metadata, estimator_status, windows_now
 from ergorow_ros.stream.feed import InputCounters, InputQueue
 from ergorow_ros.stream.health import Health, OutputCounters
 from ergorow_ros.stream.pipeline import STREAMS, Pipeline, pop_all
@@ -304,6 +305,8 @@ class ErgorowNode(Node):
         self.outputs.delay_s = (time.time_ns() - int(results.stamp_ns[-1])) * 1e-9
         if self.rerun is not None:
             self.rerun.log_live(results)
+            self.rerun.log_bandwidths(results.stamp_ns,
+                                      windows_now(self.pipeline, results.stamp_ns))
             marks = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in report.events]
             marks += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
                       for a in report.alerts]
@@ -343,6 +346,8 @@ class ErgorowNode(Node):
         behind = self.falling_behind(backlog, float(diag['joint_states'].get('waited_s', 0)))
         statuses = self._health.statuses(now - self._last_diagnostics_s, diag, self.inputs,
                                          self.outputs, extra, behind)
+        statuses.append(estimator_status(self.pipeline,
+                                         f'{self.get_fully_qualified_name()}: estimator'))
         self._last_diagnostics_s = now
         now_ns = self._now_ns()
         data = convert.encode(convert.diagnostic_array(now_ns, statuses))
@@ -360,8 +365,14 @@ class ErgorowNode(Node):
         return self.get_clock().now().nanoseconds
 
     def destroy_node(self) -> None:
-        """Close the bag (summary, metadata.yaml) and the Rerun sink, then the node."""
+        """Close the bag, the Rerun sink, then the node.
+
+        The bag gets its summary and metadata.yaml, with the estimator's settings and final
+        windows in ``custom_data`` (:func:`~ergorow_ros.stream.bandwidth_report.bag_metadata`).
+        """
         if self.writer is not None:
+            if not self.writer.closed:
+                self.writer.update_custom_data(bag_metadata(self.pipeline))
             self.writer.close()
         if self.rerun is not None:
             self.rerun.close()

@@ -25,11 +25,17 @@ from rcl_interfaces.msg import (
 from rclpy.parameter import Parameter
 
 from ergorow_ros.bag.writer import MIN_BAG_SIZE
-from ergorow_ros.estimation.config import LocalPolyFilter
+from ergorow_ros.errors import ParameterError
 from ergorow_ros.model.dynamics import Representation
-from ergorow_ros.model.params import SegmentParams, load_params
-from ergorow_ros.model.scaling import subject_params
-from ergorow_ros.stream.inputs import HandleForceSense, InputConfig
+from ergorow_ros.model.params import SegmentParams
+from ergorow_ros.stream.inputs import HandleForceSense
+from ergorow_ros.stream.live_config import (
+    PIPELINE_DEFAULTS,
+    EstimatorMode,
+    parse_start_windows,
+    pipeline_from_values,
+    segment_params,
+)
 from ergorow_ros.stream.pipeline import Formulation, PipelineConfig
 from ergorow_ros.topics import (
     ANATOMICAL_NAMES,
@@ -39,8 +45,9 @@ from ergorow_ros.topics import (
     SHOULDER_NAME,
 )
 
-_PIPE = PipelineConfig()
-"""The pipeline defaults, which the model, estimator, sync and input parameters default to."""
+_D = PIPELINE_DEFAULTS
+"""The pipeline parameters' defaults (:mod:`ergorow_ros.stream.live_config`), shared with
+``ergorow process --online``."""
 RERUN_MODES = ('off', 'file', 'spawn', 'connect', 'serve')
 CANONICAL_NAMES = (*GENERALIZED_NAMES, *ANATOMICAL_NAMES, HANDLE_NAME, HANDLE_HEIGHT_NAME,
                    SHOULDER_NAME)
@@ -79,51 +86,65 @@ class Spec:
         return self.default
 
 
-_IN = _PIPE.inputs
+def _pipe(name: str, description: str, *args: object, **kwargs: object) -> Spec:
+    """The spec of a pipeline parameter, with its shared default (:data:`_D`)."""
+    return Spec(name, _D[name], description, *args, **kwargs)
+
+
 SPECS: tuple[Spec, ...] = (
-    Spec('subject.preset', 'paper', "segment table: 'paper' (Tables 1-2, scaled by mass / "
+    _pipe('subject.preset', "segment table: 'paper' (Tables 1-2, scaled by mass / "
          "70 kg and height / 1.70 m) or 'de_leva' (de Leva 1996)", choices=('paper', 'de_leva')),
-    Spec('subject.mass_kg', 70.0, 'body mass in kg', (20.0, 250.0)),
-    Spec('subject.height_m', 1.70, 'stature in m', (1.0, 2.5)),
-    Spec('subject.sex', 'male', "de Leva table; 'paper' needs 'male'", choices=('male', 'female')),
-    Spec('subject.segments_file', '', "YAML segment table (layout of "
+    _pipe('subject.mass_kg', 'body mass in kg', (20.0, 250.0)),
+    _pipe('subject.height_m', 'stature in m', (1.0, 2.5)),
+    _pipe('subject.sex', "de Leva table; 'paper' needs 'male'", choices=('male', 'female')),
+    _pipe('subject.segments_file', "YAML segment table (layout of "
          "config/paper_segments.yaml); when set it replaces the preset; '' = none"),
-    Spec('model.representation', _PIPE.representation.value,
+    Spec('model.representation', _D['model.representation'],
          "'3d' or the sagittal '2d' model (q6 = q8 = 0)",
          choices=tuple(r.value for r in Representation)),
-    Spec('model.formulations', tuple(f.value for f in _PIPE.formulations),
+    Spec('model.formulations', _D['model.formulations'],
          "torques to compute; 'paper' always, 'newton_euler' adds joint_moments",
          choices=tuple(f.value for f in Formulation)),
-    Spec('estimator.window_s', _PIPE.filt.window_s, 'local-polynomial window in s',
-         (0.01, 2.0)),
-    Spec('estimator.order', _PIPE.filt.order, 'local-polynomial order (dimensionless)', (2, 6)),
-    Spec('estimator.lag_s', _PIPE.filt.lag_s, 'fixed output lag in s, in [0, window_s / 2]',
-         (0.0, 1.0)),
-    Spec('estimator.gap_factor', _PIPE.gap_factor, 'an interval longer than this many '
+    _pipe('estimator.mode', "'adaptive': a window per channel chosen "
+         "from the data after an 8 s warm-up (docs/benchmarks.md); 'fixed': one window_s for "
+         "every channel; 'channels': the start windows, never adapted (reproducible runs)",
+         choices=tuple(m.value for m in EstimatorMode)),
+    _pipe('estimator.window_s', "local-polynomial window in s of "
+         "mode 'fixed'", (0.01, 2.0)),
+    _pipe('estimator.order', 'local-polynomial order (dimensionless), '
+         'every mode', (2, 6)),
+    _pipe('estimator.lag_s', 'fixed output lag in s, every mode; in '
+         '[0, window_s / 2] (checked in every mode)', (0.0, 1.0)),
+    _pipe('estimator.start_window_s', "window in s of every "
+         "channel until its first target (modes 'adaptive', 'channels')", (0.025, 0.8)),
+    _pipe('estimator.start_windows', "per-channel start "
+         "windows, 'channel:window_s' pairs (channels q1..q8, handle_fy, handle_fz, seat_fz, "
+         "stretcher_*); unset = start_window_s for all"),
+    _pipe('estimator.gap_factor', 'an interval longer than this many '
          'nominal periods is a gap that restarts the estimator', (1.01, 100.0)),
-    Spec('sync.stall_timeout_s', _PIPE.stall_timeout_s, 'a force stream none of whose '
+    _pipe('sync.stall_timeout_s', 'a force stream none of whose '
          'messages arrived for this long (s of arrival time, the node clock) has stopped: '
          'rows waiting for it go out without its force (stalled); late data is waited for',
          (0.01, 10.0)),
-    Spec('sync.max_buffer_s', _PIPE.max_buffer_s, 'bound of every input buffer in s of stamp '
+    _pipe('sync.max_buffer_s', 'bound of every input buffer in s of stamp '
          'time: rows waiting this long for a force go out without it; must exceed '
          'window_s + stall_timeout_s', (0.5, 600.0)),
-    Spec('input.handle_height_m', _IN.handle_height_m, 'handle height z7 in m when the joint '
+    _pipe('input.handle_height_m', 'handle height z7 in m when the joint '
          "states have no 'handle_height'", (-0.5, 1.5)),
-    Spec('input.elbow_flare_deg', math.degrees(_IN.elbow_flare_rad), 'elbow swivel closure in '
+    _pipe('input.elbow_flare_deg', 'elbow swivel closure in '
          "deg when no 'shoulder' (q5) is measured; 0 = arms in the sagittal plane",
          (-90.0, 90.0)),
-    Spec('input.reach_tolerance_m', _IN.reach_tolerance_m, 'slack before an arm pose is '
+    _pipe('input.reach_tolerance_m', 'slack before an arm pose is '
          'flagged unreachable, m', (0.0, 0.5)),
-    Spec('input.enforce_seat_constraint', _IN.enforce_seat_constraint, 'project measured leg '
+    _pipe('input.enforce_seat_constraint', 'project measured leg '
          'angles on the seat constraint l1 sin q1 = l2 sin q2 (the residual is reported)'),
-    Spec('input.handle_force_sense', _IN.handle_force_sense.value, "what handle/wrench "
+    _pipe('input.handle_force_sense', "what handle/wrench "
          "reports: 'on_handle' = the rower's force on the handle (load cell; pull = -y), "
          "'on_hands' = the handle's force on the hands (negated once at the input)",
          choices=tuple(s.value for s in HandleForceSense)),
-    Spec('input.name_map', (), "sensor names to canonical ones, 'sensor:canonical' pairs "
+    _pipe('input.name_map', "sensor names to canonical ones, 'sensor:canonical' pairs "
          f"(canonical: {', '.join(CANONICAL_NAMES)}); unset = none"),
-    Spec('input.frame_id', _PIPE.frame_id, 'frame the wrench messages must be expressed in'),
+    _pipe('input.frame_id', 'frame the wrench messages must be expressed in'),
     Spec('qos.reliable_inputs', False, 'subscribe the inputs reliable (for lossless replay) '
          'instead of best effort (sensor data)'),
     Spec('qos.depth', 1000, 'keep-last depth of the input subscriptions, messages: 1 s of a 1 kHz '
@@ -170,6 +191,11 @@ def _problem(spec: Spec, value: object) -> str | None:
             if not sep or not sensor or canonical not in CANONICAL_NAMES:
                 return (f"entry {item!r} must be 'sensor:canonical' with canonical among "
                         f'{list(CANONICAL_NAMES)}')
+    elif spec.name == 'estimator.start_windows':
+        try:
+            parse_start_windows(items)
+        except ParameterError as err:
+            return str(err)
     elif spec.name == 'record.max_bag_size' and 0 < value < MIN_BAG_SIZE:
         return f'must be 0 (no split) or at least {MIN_BAG_SIZE} bytes'
     elif spec.name == 'subject.segments_file' and value and not Path(value).is_file():
@@ -215,38 +241,19 @@ class NodeSettings:
     diagnostics_period_s: float
 
 
-def segment_params(values: Mapping[str, object]) -> SegmentParams:
-    """The segment table: ``subject.segments_file`` if set, else the subject preset."""
-    if values['subject.segments_file']:
-        return load_params(values['subject.segments_file'])
-    return subject_params(values['subject.preset'], values['subject.mass_kg'],
-                          values['subject.height_m'], values['subject.sex'])
-
-
 def settings_from_values(values: Mapping[str, object]) -> NodeSettings:
     """Build the settings from ``{name: value}`` of every spec (None for an unset array).
 
     Raises
     ------
     ParameterError
-        A combination is invalid (lag beyond half the window, buffer too short, subject
-        out of the table's range); the message names the field and the value.
+        A combination is invalid (lag beyond half the fixed window, buffer too short,
+        subject out of the table's range; :func:`~ergorow_ros.stream.live_config.
+        pipeline_from_values`); the message names the field and the value.
     """
     v = {spec.name: spec.default if values.get(spec.name) is None else values[spec.name]
          for spec in SPECS}
-    name_map = dict(item.split(':', 1) for item in v['input.name_map'])
-    inputs = InputConfig(name_map=name_map, handle_height_m=v['input.handle_height_m'],
-                         elbow_flare_rad=math.radians(v['input.elbow_flare_deg']),
-                         reach_tolerance_m=v['input.reach_tolerance_m'],
-                         enforce_seat_constraint=v['input.enforce_seat_constraint'],
-                         handle_force_sense=v['input.handle_force_sense'])
-    pipeline = PipelineConfig(
-        filt=LocalPolyFilter(v['estimator.window_s'], v['estimator.order'], v['estimator.lag_s']),
-        gap_factor=v['estimator.gap_factor'], stall_timeout_s=v['sync.stall_timeout_s'],
-        max_buffer_s=v['sync.max_buffer_s'], inputs=inputs,
-        representation=v['model.representation'],
-        formulations=tuple(v['model.formulations']), frame_id=v['input.frame_id'])
-    pipeline.sync_config()  # checks the buffer bound against window and stall timeout
+    pipeline = pipeline_from_values({name: v[name] for name in PIPELINE_DEFAULTS})
     return NodeSettings(
         pipeline=pipeline, params=segment_params(v), reliable_inputs=v['qos.reliable_inputs'],
         depth=v['qos.depth'], output_depth=v['qos.output_depth'],

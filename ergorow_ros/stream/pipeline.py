@@ -240,6 +240,10 @@ class Pipeline:
         self._residual_sq = {'elbow': 0.0, 'hip': 0.0}
         self._residual_n = {'elbow': 0, 'hip': 0}
         self._last_row_ns: int | None = None
+        retain_ns = round((sync.max_buffer_s + self._sync.lag_s) * 1e9)
+        for tracker in (*self._sync.trackers.values(), self._stretcher.tracker):
+            if tracker is not None:   # rows wait up to the buffer bound: keep their windows
+                tracker.retain_ns = retain_ns
 
     @property
     def lag_s(self) -> float:

@@ -38,6 +38,13 @@ MOMENTS = 'moments/newton_euler'
 MOMENT_GROUPS: dict[str, tuple[int, ...]] = {'lower': (0, 1, 2, 3), 'arms': (4, 5, 6, 7)}
 """``moments/newton_euler/<axis>/<group>``: rows of ``Results.moments`` (:data:`NE_JOINTS`),
 ankle .. lumbar and the two arms, for each axis x, y, z."""
+ESTIMATOR_WINDOWS = 'estimator/window_s'
+"""``estimator/window_s/<channel>``: the estimator's window per channel (s), q1..q8 and the
+forces (``handle_fy``, ``handle_fz``, ``seat_fz``), adaptive filters only."""
+WINDOW_GROUPS: dict[str, tuple[str, ...]] = {
+    'q1..q4': ('q1', 'q2', 'q3', 'q4'), 'q5..q8': ('q5', 'q6', 'q7', 'q8'),
+    'forces': ('handle_fy', 'handle_fz', 'seat_fz')}
+"""Channels of each estimator-window plot (at most five legend entries each)."""
 EVENT_LOG = 'events/log'
 EVENT_MARKERS = 'events/markers'
 EVENT_KINDS = ('catch', 'finish', 'alert')

@@ -12,7 +12,7 @@ timelines are disabled so that a recording depends on its data only. Entity path
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 import logging
 import math
 from pathlib import Path
@@ -36,6 +36,8 @@ from ergorow_ros.viz.rerun_sinks import make_sinks
 from ergorow_ros.viz.static import log_static_scene
 from ergorow_ros.viz.stroke_views import StrokeViews
 
+BANDWIDTH_PERIOD_NS = 100_000_000
+"""Estimator windows are logged once per this much sensor time (ns): 10 values per s."""
 PERIODIC_FLUSH_TIMEOUT_S = 0.05
 """Longest a periodic flush may block the caller (a file sink needs about 1 ms)."""
 
@@ -144,6 +146,7 @@ class RerunLogger:
         self._strokes: StrokeViews | None = None
         self._origin_ns: int | None = None
         self._last_bin: int | None = None
+        self._last_window_bin: int | None = None
         self._pending: list[Results] = []
         self._last_send_s = -math.inf
         self._last_flush_s = time.monotonic()
@@ -177,6 +180,30 @@ class RerunLogger:
             self._pending.append(results)
         if time.monotonic() - self._last_send_s >= self._live_period_s:
             self._send_pending()
+
+    def log_bandwidths(self, stamp_ns: np.ndarray, windows: Mapping[str, np.ndarray]) -> None:
+        """Log the estimator's window per channel, s, at ``stamp_ns``.
+
+        ``windows`` maps channel names to (N,) windows (:meth:`Pipeline.windows_at
+        <ergorow_ros.stream.pipeline.Pipeline.windows_at>`; empty for a fixed filter: nothing
+        is logged). One value per :data:`BANDWIDTH_PERIOD_NS` of sensor time goes out (the
+        first of each bin, whatever the chunking): windows move by at most a fraction of an
+        octave per second. Entities ``estimator/window_s/<channel>``.
+        """
+        self._check_open()
+        stamp = np.asarray(stamp_ns, dtype=np.int64)
+        if not windows or stamp.shape[0] == 0:
+            return
+        keep, self._last_window_bin = scene.pose_bins(stamp, BANDWIDTH_PERIOD_NS,
+                                                      self._last_window_bin)
+        if not keep.any():
+            return
+        if self._origin_ns is None:   # the session starts at the first row (as in _send)
+            self._origin_ns = int(stamp[0])
+        times = _times(stamp[keep], self._origin_ns)
+        for name, values in windows.items():
+            self._rec.send_columns(f'{paths.ESTIMATOR_WINDOWS}/{name}', times,
+                                   rr.Scalars.columns(scalars=np.asarray(values)[keep]))
 
     def log_events(self, events: Iterable[tuple[int, str]]) -> None:
         """Log stroke events ``(stamp_ns, label)`` as text entries and as plot markers.
