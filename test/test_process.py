@@ -48,7 +48,11 @@ def test_output_bag_holds_inputs_and_outputs_readable_by_rosbags(processed):
     assert topics['/joint_states'].msgcount == processed.inputs['/joint_states']
     common = sorted(set(torques) & set(truth))
     assert len(common) > 0.9 * len(truth)
-    err = np.array([torques[t] - truth[t] for t in common])
+    # rows whose force windows reach before the first force sample carry NaN forces (and
+    # the torques that need them), by design: the first rows of the recording
+    whole = [t for t in common if np.isfinite(torques[t]).all()]
+    assert len(whole) > len(common) - 10
+    err = np.array([torques[t] - truth[t] for t in whole])
     # noisy sensors (0.3 deg, 1 mm, 3 N at 100/500 Hz) through the default filter
     rmse = np.sqrt(np.mean(err**2, axis=0))
     assert rmse[[0, 1, 2, 3]].max() < 80 and rmse[[4, 6]].max() < 20, rmse
@@ -186,15 +190,105 @@ def test_reprocessing_an_output_bag_replaces_its_outputs(processed, tmp_path):
     counts = {name: t.message_count for name, t in reader.topics.items()}
     assert counts['/joint_torques'] == len(again.results)
     assert counts['/joint_states'] == processed.inputs['/joint_states']
-    assert counts['/diagnostics'] == 1
+    assert counts['/diagnostics'] == 1 + len(estimator_updates(again.bag))
+
+
+def estimator_updates(bag):
+    """Update stamps of the estimator's history on /diagnostics (all but the final message)."""
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/diagnostics']
+        msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+    stamps = []
+    for msg in msgs[:-1]:
+        (status,) = msg.status
+        assert status.name == 'ergorow process: estimator'
+        stamps.append(int({kv.key: kv.value for kv in status.values}['update_stamp_ns']))
+    return stamps
+
+
+def test_estimator_history_on_diagnostics(processed):
+    """One update per second of stamps from the end of the first 6 s stretch to the end."""
+    stamps = np.array(estimator_updates(processed.bag))
+    first = int(processed.results.stamp_ns[0])
+    assert np.all(np.diff(stamps) == 1_000_000_000) and np.all(stamps % 1_000_000_000 == 0)
+    # the first stretch starts at the first sample, at most 0.5 s before the first row
+    assert first + 5.5e9 <= stamps[0] < first + 7e9
+    assert stamps[-1] > int(processed.results.stamp_ns[-1]) - 1.1e9
 
 
 def test_final_diagnostics_in_output_bag(processed):
     with AnyReader([processed.bag]) as reader:
         conns = [c for c in reader.connections if c.topic == '/diagnostics']
         msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
-    assert len(msgs) == 1
-    status = {s.name: {kv.key: kv.value for kv in s.values} for s in msgs[0].status}
+    assert msgs[-1].status[0].name == 'ergorow process: joint_states'
+    status = {s.name: {kv.key: kv.value for kv in s.values} for s in msgs[-1].status}
     joint = status['ergorow process: joint_states']
     assert int(joint['accepted']) == processed.inputs['/joint_states']
     assert 'hip_residual_rms_m' in joint
+
+
+def test_chosen_bandwidths_in_bag_metadata_and_summary(processed, capsys):
+    """custom_data (metadata.yaml read with yaml, the rosbag2 record read with mcap) holds the
+    settings and every channel's final window, equal to the summary and on the grid."""
+    import json
+
+    import yaml
+
+    from ergorow_ros.offline.commands import print_summary
+    from ergorow_ros.stream.pipeline import PipelineConfig
+
+    custom = yaml.safe_load((processed.bag / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']['custom_data']
+    with open(sorted(processed.bag.glob('*.mcap'))[-1], 'rb') as f:
+        records = [m for m in make_reader(f).iter_metadata() if m.name == 'rosbag2']
+    recorded = yaml.safe_load(records[-1].metadata['serialized_metadata'])['custom_data']
+    assert recorded == custom
+    settings = json.loads(custom['ergorow.estimator'])
+    assert settings['mode'] == 'adaptive' and settings['lag_s'] is None and settings['order'] == 4
+    channels = json.loads(custom['ergorow.bandwidths'])
+    assert set(channels) == {f'q{k}' for k in range(1, 9)} | {'handle_fy', 'handle_fz', 'seat_fz'}
+    assert channels == processed.bandwidths
+    grid = PipelineConfig.adaptive_offline().filt
+    for name, c in channels.items():
+        k = grid.grid_index(c['window_s'])
+        # on the grid, to the 6 decimals stored
+        assert c['window_s'] == pytest.approx(grid.grid_window(k), abs=5e-7), name
+        assert c['state'] == 'on_target', name
+        # planar arms: q6 = q8 = 0 exactly, no noise; every other channel is noisy
+        assert (c['noise_std'] == 0) == (name in ('q6', 'q8')), name
+    # the arm group shares one window (ARM_GROUP; the constant q6, q8 of planar arms are
+    # idle: any window fits them exactly)
+    assert channels['q5']['window_s'] == channels['q7']['window_s']
+    print_summary(processed)
+    out = capsys.readouterr().out
+    rows = {row.split()[0]: row.split()[1:] for row in out.splitlines()
+            if row.strip().startswith(('channel', 'window s'))}
+    assert [float(v) for v in rows['window'][1:]] == pytest.approx(
+        [channels[n]['window_s'] for n in rows['channel']], abs=5e-4)
+
+
+def test_chosen_bandwidths_on_the_rerun_timeline(processed):
+    """estimator/window_s/<channel> in the .rrd (rerun SDK): ten values per second of the
+    rows' stamps, equal to the windows the rows were estimated with."""
+    from rerun.chunk import RrdReader
+
+    values = {}
+    for chunk in RrdReader(processed.rrd).stream():
+        if chunk.entity_path.startswith('/estimator/window_s/') and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            t = batch.column('ros_time').cast('int64').to_numpy()
+            v = np.array(batch.column('Scalars:scalars').to_pylist(), dtype=float)[:, 0]
+            values.setdefault(chunk.entity_path.rsplit('/', 1)[1], []).append((t, v))
+    assert set(values) == set(processed.windows)
+    stamps = processed.results.stamp_ns
+    for name, parts in values.items():
+        t = np.concatenate([p[0] for p in parts])
+        v = np.concatenate([p[1] for p in parts])
+        order = np.argsort(t)
+        t, v = t[order], v[order]
+        assert np.all(np.diff(t // 100_000_000) == 1)       # the first row of each 0.1 s
+        k = np.searchsorted(stamps, t)
+        assert np.array_equal(stamps[k], t)
+        np.testing.assert_array_equal(v, processed.windows[name][k])
+    q1 = processed.windows['q1']
+    assert q1.shape == stamps.shape and np.all((q1 >= 0.025) & (q1 <= 0.8))

@@ -423,7 +423,8 @@ def test_blueprint_store_holds_the_views(rrd, tmp_path):
         '/moments/newton_euler/x/arms': ['TimeSeries'],
         '/strokes/force_curve': ['2D'], '/strokes/cycle_force': ['2D'],
         '/strokes/cycle_lumbar': ['2D'], '/strokes/trend/peak_force': ['TimeSeries'],
-        '/strokes/trend/work': ['TimeSeries'], '/strokes/trend/lumbar': ['TimeSeries']}
+        '/strokes/trend/work': ['TimeSeries'], '/strokes/trend/lumbar': ['TimeSeries'],
+        '/estimator/window_s': ['TimeSeries'] * 3}
     for _, view in views['/']:   # side view: the camera on +x looks along -x, z up
         eye = np.array(found[(f'{view}/EyeControls3D', 'EyeControls3D:position')][0])
         target = np.array(found[(f'{view}/EyeControls3D', 'EyeControls3D:look_target')][0])
@@ -443,7 +444,7 @@ def test_blueprint_store_holds_the_views(rrd, tmp_path):
         pass
     ranges = [v for (_, name), v in blueprint_components(tmp_path / 'window.rrd').items()
               if name == 'VisibleTimeRanges:ranges']
-    assert len(ranges) == 8   # every time series but the per-stroke trends
+    assert len(ranges) == 11   # every time series but the per-stroke trends
     window = {'start': -10_000_000_000, 'end': 0}
     assert all(r == [{'timeline': 'session', 'range': window},
                      {'timeline': 'ros_time', 'range': window}] for r in ranges)

@@ -85,11 +85,13 @@ def add_pipeline_options(parser: argparse.ArgumentParser) -> None:
 
     offline, fixed = PipelineConfig.adaptive_offline(), PipelineConfig.offline()
     g = parser.add_argument_group('pipeline')
-    g.add_argument('--estimator', choices=ESTIMATORS, default=ESTIMATORS[0],
+    g.add_argument('--estimator', choices=ESTIMATORS, default=None,
                    help='adaptive: a window per channel chosen from the data, zero phase '
-                        '(docs/benchmarks.md); fixed: one --window-s for every channel')
-    g.add_argument('--window-s', type=float, default=fixed.filt.window_s, metavar='S',
-                   help='local-polynomial window in s of --estimator fixed')
+                        '(docs/benchmarks.md); fixed: one --window-s for every channel '
+                        '(default: fixed with --window-s, else adaptive)')
+    g.add_argument('--window-s', type=float, default=None, metavar='S',
+                   help=f'local-polynomial window in s for every channel; implies --estimator '
+                        f'fixed (default: {fixed.filt.window_s} with --estimator fixed)')
     g.add_argument('--order', type=int, default=None, metavar='N',
                    help=f'local-polynomial order (dimensionless; default: '
                         f'{offline.filt.order} adaptive, {fixed.filt.order} fixed)')
@@ -106,10 +108,17 @@ def add_pipeline_options(parser: argparse.ArgumentParser) -> None:
 def pipeline_config(args: argparse.Namespace) -> PipelineConfig:
     """The :class:`PipelineConfig` of the options of :func:`add_pipeline_options`.
 
-    ``--estimator adaptive``: :meth:`PipelineConfig.adaptive_offline` (zero phase), or with
-    ``--lag-s`` the live schedule at that lag; ``fixed``: :meth:`PipelineConfig.offline`
-    with ``--window-s``, ``--order``, ``--lag-s``.
+    Adaptive (the default): :meth:`PipelineConfig.adaptive_offline` (zero phase), or with
+    ``--lag-s`` the live schedule at that lag; fixed (``--estimator fixed`` or a
+    ``--window-s``): :meth:`PipelineConfig.offline` with ``--window-s``, ``--order``,
+    ``--lag-s``.
+
+    Raises
+    ------
+    ParameterError
+        ``--window-s`` with ``--estimator adaptive``.
     """
+    from ergorow_ros.errors import ParameterError
     from ergorow_ros.estimation.adaptive import AdaptiveFilter
     from ergorow_ros.estimation.config import LocalPolyFilter
     from ergorow_ros.stream.pipeline import ARM_GROUP, Formulation, PipelineConfig
@@ -118,9 +127,14 @@ def pipeline_config(args: argparse.Namespace) -> PipelineConfig:
                                     'representation': args.representation}
     if args.paper_only:
         overrides['formulations'] = (Formulation.PAPER,)
-    if args.estimator == 'fixed':
-        order = PipelineConfig.offline().filt.order if args.order is None else args.order
-        return PipelineConfig.offline(filt=LocalPolyFilter(args.window_s, order, args.lag_s),
+    if args.estimator == 'adaptive' and args.window_s is not None:
+        raise ParameterError('--window-s', args.window_s,
+                             'applies to --estimator fixed only (adaptive chooses its windows)')
+    if args.estimator == 'fixed' or args.window_s is not None:
+        fixed = PipelineConfig.offline().filt
+        order = fixed.order if args.order is None else args.order
+        window = fixed.window_s if args.window_s is None else args.window_s
+        return PipelineConfig.offline(filt=LocalPolyFilter(window, order, args.lag_s),
                                       **overrides)
     if args.lag_s is not None:
         order = PipelineConfig.adaptive().filt.order if args.order is None else args.order
@@ -253,9 +267,9 @@ def run_process(argv: Sequence[str]) -> int:
                         'or --params-file): reproduces what the node published from its '
                         'recorded inputs')
     p.add_argument('--params-file', metavar='FILE', default=None,
-                   help='with --online: the node\'s parameter file (as --ros-args '
-                        '--params-file, e.g. config/ergorow_node.yaml); its subject, model, '
-                        'estimator, sync and input parameters apply')
+                   help="with --online: the node's parameter file, as the node takes it "
+                        '(e.g. config/ergorow_node.yaml); its subject, model, estimator, sync '
+                        'and input parameters apply')
     add_pipeline_options(p)
     args = p.parse_args(argv)
     from ergorow_ros.offline.process import process_bag
