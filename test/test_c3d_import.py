@@ -224,7 +224,10 @@ def test_marker_dropouts_are_gaps_never_interpolated(tmp_path):
     missing[150:156] = missing[300:302] = True
     assert len(stamps) == len(lab.t)                     # every frame is written ...
     assert np.all(np.isnan(q[missing])) and np.all(np.isfinite(q[~missing]))  # ... as NaN
-    out = process_bag(tmp_path / 'bag', tmp_path / 'out', rerun=False, progress=False)
+    # the fixed 0.15 s window, whose rows lost at the ends and at the gap the 90 % below
+    # counts (the adaptive default starts at 0.3 s windows on a recording this short)
+    out = process_bag(tmp_path / 'bag', tmp_path / 'out', config=PipelineConfig.offline(),
+                      rerun=False, progress=False)
     joints = out.diagnostics['joint_states']
     assert joints['rejected.nonfinite'] == 8 and joints['gaps'] == 1
     assert not np.isin(out.results.stamp_ns, stamps[missing]).any()

@@ -27,10 +27,14 @@ from ergorow_ros.model.newton_euler import NE_JOINTS, joint_loads
 from ergorow_ros.model.open_chain import chain_state
 from ergorow_ros.model.params import SegmentParams, load_params, paper_params
 from ergorow_ros.model.scaling import de_leva_params
+from ergorow_ros.stream.pipeline import PipelineConfig
 from ergorow_ros.stream.results import Results
 from ergorow_ros.synth import SynthConfig, exact_state, handle_force, seat_force
 
 P = paper_params()
+FIXED = ('--estimator', 'fixed')
+"""The fixed 0.15 s window whose findings docs/lab.md records (the adaptive default
+differentiates with other windows, chosen from the data)."""
 ANISOTROPIC = SegmentParams(
     m=[6.1, 19.8, 7.8, 27.5, 3.8, 3.1], r=[0.24, 0.24, 0.055, 0.28, 0.16, 0.18],
     l=[0.42, 0.41, 0.14, 0.36, 0.27, 0.33],
@@ -149,13 +153,15 @@ def test_tool_on_the_files_of_a_lab_trial(tmp_path, capsys):
     path.write_text(yaml.safe_dump(default_mapping()))
     for argv in (['import-c3d', str(tmp_path / 'trial.c3d'), '-o', str(tmp_path / 'bag'),
                   '--mapping', str(path)],
-                 ['process', str(tmp_path / 'bag'), '-o', str(tmp_path / 'p'), '-q', '--no-rerun'],
-                 ['export-opensim', str(tmp_path / 'p' / 'bag'), '-o', str(tmp_path / 'os')]):
+                 ['process', str(tmp_path / 'bag'), '-o', str(tmp_path / 'p'), '-q', '--no-rerun',
+                  *FIXED],
+                 ['export-opensim', str(tmp_path / 'p' / 'bag'), '-o', str(tmp_path / 'os'),
+                  *FIXED]):
         assert main(argv) == 0, argv
     text = capsys.readouterr().out
     assert 'agree with this run' in text and 'setup_inverse_dynamics.xml' in text
     tool, ours = tool_moments(tmp_path / 'os')
-    res = bag_results(tmp_path / 'p' / 'bag').results
+    res = bag_results(tmp_path / 'p' / 'bag', PipelineConfig.offline()).results
     # ergorow_moments.sto holds 15 significant digits
     np.testing.assert_allclose(ours, res.moments[..., 0], rtol=1e-14, atol=1e-12)
     worst, rms = worst_and_rms(tool, ours)
@@ -166,7 +172,7 @@ def test_tool_on_the_files_of_a_lab_trial(tmp_path, capsys):
     # through the samples alone OpenSim differentiates the smoothed q twice, which is not the
     # estimator's qdd: the sagittal joints move apart (docs/lab.md)
     assert main(['export-opensim', str(tmp_path / 'p' / 'bag'), '-o', str(tmp_path / 'os1'),
-                 '--upsample', '1']) == 0
+                 '--upsample', '1', *FIXED]) == 0
     worst1, _ = worst_and_rms(*tool_moments(tmp_path / 'os1'))
     assert np.all(worst1[:4] > 0.02)
 
@@ -185,7 +191,7 @@ def test_tool_on_noisy_sensors_is_a_finding(tmp_path):
     for name, extra in (('hermite', []), ('samples', ['--upsample', '1']),
                         ('lowpass', ['--lowpass-hz', '6'])):
         assert main(['export-opensim', 'bags/scenario_a', '-o', str(tmp_path / name),
-                     *extra]) == 0
+                     *extra, *FIXED]) == 0
         found[name] = worst_and_rms(*tool_moments(tmp_path / name))
         print(name, 'worst', np.round(100 * found[name][0], 1), 'rms',
               np.round(100 * found[name][1], 1))

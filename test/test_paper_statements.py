@@ -66,7 +66,10 @@ def truth():
 
 
 def _process(bag, out):
-    s = process_bag(bag, out, rerun=False, progress=False)
+    # The fixed offline filter: the bounds below come from its noise gains (_filter_gains),
+    # the same for the clean and the noisy bags. The adaptive default chooses other windows
+    # for clean and noisy data; its accuracy is measured in bench/bench_estimation.py.
+    s = process_bag(bag, out, config=OFFLINE, rerun=False, progress=False)
     r = s.results
     ang = anatomical_angles(r.q, P)
     signals = np.column_stack([np.degrees(ang['elbow']), hand_position(r.q, P)[:, 1],

@@ -6,8 +6,9 @@ with the estimator of ``ergorow process``
 (:meth:`~ergorow_ros.stream.pipeline.PipelineConfig.adaptive_offline`), which gives the
 pipeline's :class:`Results` and the complete strokes. Every signal is resampled stroke by
 stroke onto the paper's cycle axis (drive 0-40 %, recovery 40-100 %,
-:func:`ergorow_ros.analytics.phase_profile`) and drawn as the mean over the complete strokes with a +-1 SD band; the bags are overlaid where the paper
-overlays its A- and B-cycles. ``DIR`` receives one file per figure (PNG, SVG or PDF:
+:func:`ergorow_ros.analytics.phase_profile`) and drawn as the mean over the complete
+strokes with a +-1 SD band; the bags are overlaid where the paper overlays its A- and
+B-cycles. ``DIR`` receives one file per figure (PNG, SVG or PDF:
 ``--format``), ``index.html`` (static, relative links) and ``summary.csv`` (per-stroke metrics
 of every bag).
 
