@@ -714,3 +714,100 @@ def test_sigterm_keeps_a_complete_bag_and_sigkill_a_recoverable_one(domain, tmp_
     assert newest_sent_ns - newest_kept_ns < 1.5e9  # flushed about once a second
     with AnyReader([tmp_path / 'kill']) as bag:
         assert any(c.topic == '/joint_torques' and c.msgcount > 0 for c in bag.connections)
+
+
+def test_process_online_reproduces_what_the_node_published(domain, tmp_path):
+    """The node (adaptive estimator, a parameter file) on a replayed bag, and ``ergorow
+    process --online --params-file`` on the node's own recording: the same rows.
+
+    The node's bag holds the inputs it took, logged at the arrival time it pushed them with,
+    so the offline run sees the same samples with the same arrivals; the adaptive windows
+    depend on stamps only, never on the chunking (20 ms steps live, 0.5 s chunks offline).
+    The values agree to the estimator's rounding (test/tolerances.py: the same fits in
+    blocks of other shapes). The recording is 11.5 s, past the 8 s warm-up, so the windows
+    adapt; the bandwidths are read back from the node's /diagnostics, its bag's
+    custom_data and its .rrd.
+    """
+    import json
+
+    from ergorow_ros.cli import main
+    from ergorow_ros.stream.live_config import read_params_file
+
+    ctx, procs = domain
+    events = scenario_events(strokes=5)
+    write_input_bag(tmp_path / 'input', events)
+    params = tmp_path / 'params.yaml'   # not the defaults: the file must reach both runs
+    params.write_text(yaml.safe_dump({'/**': {'ros__parameters': {
+        'estimator': {'lag_s': 0.05, 'start_window_s': 0.2}}}}))
+    rrd = tmp_path / 'node.rrd'
+    node = start_node(procs, 'ergorow', tmp_path / 'out', '--params-file', str(params),
+                      '-p', 'rerun.mode:=file', '-p', f'rerun.path:={rrd}')
+    listener = Listener(ctx)
+    listener.spin_until(lambda: listener.torque_sub.get_publisher_count() == 1, 'node up',
+                        procs=procs)
+    replay = start_replay(procs, tmp_path / 'input', '--wait-for-subscribers', '1')
+    settings = settings_from_values(read_params_file(params))
+    assert settings.pipeline.filt.lag_s == 0.05 and settings.pipeline.filt.adapt
+    n_ref = int(finite_rows(offline(events, settings.pipeline, settings.params)).sum())
+    listener.spin_until(lambda: len(listener.torques) == n_ref,
+                        lambda: f'every torque row ({len(listener.torques)} of {n_ref})', 60.0)
+    assert replay.wait(timeout=30) == 0
+    log = stop(node, signal.SIGINT)
+    assert node.returncode == 0, log
+    assert main(['process', str(tmp_path / 'out'), '-o', str(tmp_path / 'p'), '--online',
+                 '--params-file', str(params), '-q', '--no-rerun']) == 0
+
+    def rows(bag, topic, field):
+        out = {}
+        for _, msgtype, _, data in BagReader(bag).messages(topics=[topic]):
+            msg = convert.decode(data, msgtype)
+            out[stamp_ns(msg)] = np.array(getattr(msg, field))
+        return out
+
+    published = {stamp_ns(m): np.array(m.effort) for m in listener.torques}
+    for topic, field, key in (('/joint_torques', 'effort', 'torques'),
+                              ('/kinematics/filtered', 'position', 'q'),
+                              ('/kinematics/filtered', 'effort', 'qdd')):
+        node_rows = rows(tmp_path / 'out', topic, field)
+        offline_rows = rows(tmp_path / 'p' / 'out', topic, field)
+        if topic == '/joint_torques':
+            assert node_rows.keys() == published.keys()
+        # the node stops before its last lag of rows; process flushes them as well
+        assert set(node_rows) <= set(offline_rows) and len(node_rows) > 0.9 * len(offline_rows)
+        stamps = sorted(node_rows)
+        recorded = events_from_bag(tmp_path / 'out')
+        ref = offline(recorded, settings.pipeline, settings.params)
+        atol = rounding_atols(recorded, ref, settings)[key]
+        np.testing.assert_allclose([offline_rows[t] for t in stamps],
+                                   [node_rows[t] for t in stamps], rtol=0, atol=atol,
+                                   err_msg=topic)
+    # the windows adapted, and the node says so: /diagnostics, custom_data, Rerun
+    with AnyReader([tmp_path / 'out']) as bag:
+        conns = [c for c in bag.connections if c.topic == '/diagnostics']
+        states = []
+        for conn, _, raw in bag.messages(conns):
+            for status in bag.deserialize(raw, conn.msgtype).status:
+                if status.name == '/ergorow: estimator':
+                    states.append({kv.key: kv.value for kv in status.values})
+    assert states and states[-1]['mode'] == 'adaptive' and states[-1]['lag_s'] == '0.05'
+    assert states[0].get('state.q1', 'warmup') == 'warmup'
+    assert states[-1]['state.q1'] in ('adapting', 'on_target')
+    custom = yaml.safe_load((tmp_path / 'out' / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']['custom_data']
+    final = json.loads(custom['ergorow.bandwidths'])
+    assert json.loads(custom['ergorow.estimator'])['start_window_s'] == 0.2
+    assert any(abs(c['window_s'] - 0.2) > 0.01 for c in final.values())   # moved from 0.2
+    # the last status is at most one diagnostics period (1 s) before the last row: a window
+    # moves 0.25 octave (19 %) in that time at most
+    assert float(states[-1]['window_s.q1']) == pytest.approx(final['q1']['window_s'],
+                                                             rel=0.19)
+    windows = {}
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path.startswith('/estimator/window_s/') and not chunk.is_static:
+            column = chunk.to_record_batch().column('Scalars:scalars').to_pylist()
+            windows.setdefault(chunk.entity_path.rsplit('/', 1)[1], []).extend(
+                v[0] for v in column)
+    assert set(windows) == set(final)
+    assert windows['q1'][0] == pytest.approx(0.2, rel=0.07)       # the start window (grid)
+    # logged once per 0.1 s of stamps: at most 0.025 octave (1.8 %) before the last row
+    assert windows['q1'][-1] == pytest.approx(final['q1']['window_s'], rel=0.018)
