@@ -484,8 +484,8 @@ def cost(quick: bool) -> None:
     import shutil
     import tempfile
 
-    from ergorow_ros.ros.process import process_bag
-    from ergorow_ros.ros.synth_bag import write_synth_bag
+    from ergorow_ros.offline.process import process_bag
+    from ergorow_ros.offline.synth_bag import write_synth_bag
 
     repeat = 1 if quick else 3
     cfg = SynthConfig(strokes=8 if quick else 26, kin_rate_hz=200, handle_rate_hz=1000,

@@ -272,22 +272,33 @@ def _polyfit_weighted(t_ns: np.ndarray, x: np.ndarray, lo: np.ndarray, count: np
     return out
 
 
-def _weighted_block(tau: np.ndarray, mask: np.ndarray, xw: np.ndarray, to_kernel: float,
-                    p: int, kernel: str) -> np.ndarray:
-    """(3, b, C) unscaled coefficients c0, c1, c2 of the weighted fits of one block.
+def _weighted_block(tau: np.ndarray, mask: np.ndarray, xw: np.ndarray,
+                    to_kernel: float | np.ndarray, p: int, kernel: str) -> np.ndarray:
+    r"""(3, b, C) unscaled coefficients c0, c1, c2 of the weighted fits of one block.
 
     The normal equations :math:`(V^T K V) c = V^T K x` with ``V`` in the scaled time
     ``tau`` (|tau| <= 2 and ``p <= 5``: well conditioned, and a weighted fit is smooth in
-    its data); the powers of tau by repeated multiplication (``tau ** k`` costs a ``pow``
-    per element).
+    its data). :math:`V^T K V` is the Hankel matrix of the weighted moments
+    :math:`S_k = \sum_i w_i \tau_i^k`, :math:`k = 0 .. 2p`, so it takes ``2p`` products
+    and sums per sample instead of a :math:`(p + 1)^2` matrix product; the rows
+    :math:`w \tau^k` (:math:`k \le p`) also give :math:`V^T K x`. The powers of tau by
+    repeated multiplication (``tau ** k`` costs a ``pow`` per element). ``to_kernel``
+    scales tau to the kernel's argument: a number, or (b, 1) per fit.
     """
     weight = kernel_weights(tau * to_kernel, kernel) * mask
-    V = np.empty((*tau.shape, p + 1))
-    V[..., 0] = 1.0
+    b = tau.shape[0]
+    P = np.empty((b, p + 1, tau.shape[1]))                         # rows w tau^k
+    P[:, 0] = weight
     for k in range(1, p + 1):
-        V[..., k] = V[..., k - 1] * tau
-    VtK = np.swapaxes(V * weight[..., None], -1, -2)               # (b, p + 1, m)
-    coef = np.linalg.solve(VtK @ V, VtK @ xw)                      # (b, p + 1, C)
+        np.multiply(P[:, k - 1], tau, out=P[:, k])
+    S = np.empty((b, 2 * p + 1))
+    S[:, :p + 1] = P.sum(axis=2)
+    power = P[:, p]
+    for k in range(p + 1, 2 * p + 1):
+        power = power * tau
+        S[:, k] = power.sum(axis=1)
+    A = S[:, np.arange(p + 1)[:, None] + np.arange(p + 1)]         # (b, p + 1, p + 1)
+    coef = np.linalg.solve(A, P @ xw)                              # (b, p + 1, C)
     return np.moveaxis(coef[:, :3], 1, 0)
 
 
@@ -326,6 +337,7 @@ def fit_windows_each(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarr
     h_s = h_ns * 1e-9
     to_kernel = h_ns / (window_ns - lag_ns)
     scale = np.stack([np.ones(n_eval), 1.0 / h_s, 2.0 / h_s**2])      # (3, M)
+
     i = 0
     while i < todo.size:
         width = int(count[todo[min(i + 63, todo.size - 1)]])         # widest of the next 64
@@ -336,19 +348,22 @@ def fit_windows_each(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarr
             block = todo[i:i + 1]
             width = int(count[block[0]])
         i += block.size
-        j = np.arange(width)
-        mask = j < count[block][:, None]
-        idx = np.where(mask, lo[block][:, None] + j, lo[block][:, None])
-        tau = np.where(mask, (t_ns[idx] - t_eval_ns[block][:, None]) / h_ns[block][:, None],
-                       0.0)
-        weight = kernel_weights(tau * to_kernel[block][:, None], kernel) * mask
-        V = np.empty((*tau.shape, p + 1))
-        V[..., 0] = 1.0
-        for k in range(1, p + 1):
-            V[..., k] = V[..., k - 1] * tau
-        VtK = np.swapaxes(V * weight[..., None], -1, -2)
-        coef = np.linalg.solve(VtK @ V, VtK @ x[idx])                # (b, p + 1, C)
-        out[:, block] = np.moveaxis(coef[:, :3], 1, 0) * scale[:, block][..., None]
+        if width > n:          # fewer samples than the block's width: pad by index
+            j = np.arange(width)
+            mask = j < count[block][:, None]
+            idx = np.where(mask, lo[block][:, None] + j, lo[block][:, None])
+            t_win, x_win = t_ns[idx], x[idx]
+        else:                  # contiguous windows: a strided view, clamped at the end
+            first = np.minimum(lo[block], n - width)
+            offset = (lo[block] - first)[:, None]
+            j = np.arange(width)
+            mask = (j >= offset) & (j < offset + count[block][:, None])
+            t_win = sliding_window_view(t_ns, width)[first]
+            x_win = sliding_window_view(x, width, axis=0)[first].swapaxes(1, 2)
+        # samples outside the mask are real, finite neighbours: their weight is zeroed
+        tau = (t_win - t_eval_ns[block][:, None]) / h_ns[block][:, None]
+        out[:, block] = _weighted_block(tau, mask, x_win, to_kernel[block][:, None], p,
+                                        kernel) * scale[:, block][..., None]
     return out[0], out[1], out[2]
 
 
