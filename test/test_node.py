@@ -745,13 +745,25 @@ def test_process_online_reproduces_what_the_node_published(domain, tmp_path):
     listener = Listener(ctx)
     listener.spin_until(lambda: listener.torque_sub.get_publisher_count() == 1, 'node up',
                         procs=procs)
-    replay = start_replay(procs, tmp_path / 'input', '--wait-for-subscribers', '1')
     settings = settings_from_values(read_params_file(params))
     assert settings.pipeline.filt.lag_s == 0.05 and settings.pipeline.filt.adapt
+    # before the replay: the listener must keep spinning while the node publishes (its
+    # keep-last depth of 1000 would drop the oldest rows otherwise)
     n_ref = int(finite_rows(offline(events, settings.pipeline, settings.params)).sum())
-    listener.spin_until(lambda: len(listener.torques) == n_ref,
-                        lambda: f'every torque row ({len(listener.torques)} of {n_ref})', 60.0)
-    assert replay.wait(timeout=30) == 0
+    replay = start_replay(procs, tmp_path / 'input', '--wait-for-subscribers', '1')
+    # Under load a late force stream can stall rows (judged on arrival): the node's rows
+    # are then not the input bag's, but the offline run of its recording still reproduces
+    # them. So wait for the replay to end and the torques to stop coming (quiet for 1 s).
+    seen = [-1, time.monotonic()]
+
+    def quiet():
+        if len(listener.torques) != seen[0]:
+            seen[:] = [len(listener.torques), time.monotonic()]
+        return replay.poll() is not None and time.monotonic() - seen[1] > 1.0
+
+    listener.spin_until(quiet, lambda: f'the last torque row ({len(listener.torques)})', 90.0)
+    assert replay.returncode == 0
+    assert len(listener.torques) > 0.95 * n_ref
     log = stop(node, signal.SIGINT)
     assert node.returncode == 0, log
     assert main(['process', str(tmp_path / 'out'), '-o', str(tmp_path / 'p'), '--online',
@@ -765,6 +777,9 @@ def test_process_online_reproduces_what_the_node_published(domain, tmp_path):
         return out
 
     published = {stamp_ns(m): np.array(m.effort) for m in listener.torques}
+    recorded = events_from_bag(tmp_path / 'out')
+    atols = rounding_atols(recorded, offline(recorded, settings.pipeline, settings.params),
+                           settings)
     for topic, field, key in (('/joint_torques', 'effort', 'torques'),
                               ('/kinematics/filtered', 'position', 'q'),
                               ('/kinematics/filtered', 'effort', 'qdd')):
@@ -775,11 +790,8 @@ def test_process_online_reproduces_what_the_node_published(domain, tmp_path):
         # the node stops before its last lag of rows; process flushes them as well
         assert set(node_rows) <= set(offline_rows) and len(node_rows) > 0.9 * len(offline_rows)
         stamps = sorted(node_rows)
-        recorded = events_from_bag(tmp_path / 'out')
-        ref = offline(recorded, settings.pipeline, settings.params)
-        atol = rounding_atols(recorded, ref, settings)[key]
         np.testing.assert_allclose([offline_rows[t] for t in stamps],
-                                   [node_rows[t] for t in stamps], rtol=0, atol=atol,
+                                   [node_rows[t] for t in stamps], rtol=0, atol=atols[key],
                                    err_msg=topic)
     # the windows adapted, and the node says so: /diagnostics, custom_data, Rerun
     with AnyReader([tmp_path / 'out']) as bag:
