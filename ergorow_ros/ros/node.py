@@ -65,6 +65,7 @@ from ergorow_ros.ros.parameters import (
     unknown_parameters,
     validate,
 )
+from ergorow_ros.stream.bandwidth_report import bag_metadata, estimator_status, windows_now
 from ergorow_ros.stream.feed import InputCounters, InputQueue
 from ergorow_ros.stream.health import Health, OutputCounters
 from ergorow_ros.stream.pipeline import STREAMS, Pipeline, pop_all
@@ -348,6 +349,8 @@ class ErgorowNode(Node):
         self.outputs.delay_s = (now_ns - int(results.stamp_ns[-1])) * 1e-9
         if self.rerun is not None:
             self.rerun.log_live(results)
+            self.rerun.log_bandwidths(results.stamp_ns,
+                                      windows_now(self.pipeline, results.stamp_ns))
             marks = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in report.events]
             marks += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
                       for a in report.alerts]
@@ -413,6 +416,8 @@ class ErgorowNode(Node):
         statuses = self._health.statuses(now - self._last_diagnostics_s, diag, self.inputs,
                                          self.outputs, extra, behind,
                                          self.wrong_type_publishers())
+        statuses.append(estimator_status(self.pipeline,
+                                         f'{self.get_fully_qualified_name()}: estimator'))
         self._last_diagnostics_s = now
         now_ns = self._now_ns()
         data = convert.encode(convert.diagnostic_array(now_ns, statuses))
@@ -460,12 +465,18 @@ class ErgorowNode(Node):
         return '; '.join(parts)
 
     def destroy_node(self) -> None:
-        """Log the shutdown summary, close the bag and the Rerun sink, then the node."""
+        """Log the shutdown summary, close the bag, the Rerun sink, then the node.
+
+        The bag gets its summary and metadata.yaml, with the estimator's settings and final
+        windows in ``custom_data`` (:func:`~ergorow_ros.stream.bandwidth_report.bag_metadata`).
+        """
         try:
             self.get_logger().info('shutting down: ' + self.shutdown_summary())
         except Exception:  # the logger of a context already shut down: print nothing
             pass
         if self.writer is not None:
+            if not self.writer.closed:
+                self.writer.update_custom_data(bag_metadata(self.pipeline))
             self.writer.close()
         if self.rerun is not None:
             self.rerun.close()
