@@ -1,6 +1,9 @@
 """Read raw CDR messages from a rosbag2 MCAP bag (directory or bare .mcap), damage included.
 
-Intact files are read through their index (``mcap.reader.SeekingReader``); a file without
+Intact files are read through their index (``mcap.reader.SeekingReader``), chunk by chunk
+when their chunks do not overlap in log time (what rosbag2 and :class:`BagWriter` write):
+each chunk's records are parsed in one pass, without mcap's per-message priority queue,
+in the same order (log time, then file order). A file without
 summary, for instance one cut by a hard kill, is salvaged record by record (see
 :mod:`ergorow_ros.bag.scan`) and what went wrong is listed in :attr:`BagReader.problems`.
 """
@@ -9,11 +12,19 @@ from __future__ import annotations
 
 from collections.abc import Collection, Iterator
 import heapq
+import itertools
+import operator
 import os
 from pathlib import Path
-from typing import NamedTuple
+import struct
+from typing import BinaryIO, NamedTuple
+import zlib
 
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
+from mcap.records import Chunk, ChunkIndex
+from mcap.stream_reader import CRCValidationError, get_chunk_data_stream
 
 from ergorow_ros.bag.metadata import TopicInfo
 from ergorow_ros.bag.scan import (
@@ -120,7 +131,17 @@ def _file_messages(scan: FileScan, topics: Collection[str] | None) -> Iterator[B
     if scan.intact:
         with open(scan.path, 'rb') as f:
             try:
-                for _, channel, message in SeekingReader(f, validate_crcs=True).iter_messages(
+                reader = SeekingReader(f, validate_crcs=True)
+                summary = reader.get_summary()
+                chunks = sorted(summary.chunk_indexes if summary else (),
+                                key=operator.attrgetter('chunk_start_offset'))
+                if chunks and all(a.message_end_time <= b.message_start_time
+                                  for a, b in itertools.pairwise(chunks)):
+                    wanted_names = {cid: names[cid] for cid in wanted}
+                    for index in chunks:
+                        yield from _chunk_messages(f, index, wanted_names)
+                    return
+                for _, channel, message in reader.iter_messages(
                         topics=None if topics is None else list(topics)):
                     topic, msgtype = names[channel.id]
                     yield BagMessage(topic, msgtype, message.log_time, message.data)
@@ -132,3 +153,35 @@ def _file_messages(scan: FileScan, topics: Collection[str] | None) -> Iterator[B
     for message in salvaged:
         topic, msgtype = names[message.channel_id]
         yield BagMessage(topic, msgtype, message.log_time, message.data)
+
+
+_MESSAGE_HEAD = struct.Struct('<HIQQ')
+"""channel id, sequence, log time, publish time: the fixed part of a Message record."""
+
+
+def _chunk_messages(f: BinaryIO, index: ChunkIndex,
+                    names: dict[int, tuple[str, str]]) -> list[BagMessage]:
+    """The messages of one chunk on the channels ``names``, in log-time order (stable).
+
+    The chunk's CRC is checked as ``SeekingReader(validate_crcs=True)`` does.
+    """
+    f.seek(index.chunk_start_offset + 1 + 8)
+    chunk = Chunk.read(ReadDataStream(f))
+    stream, size = get_chunk_data_stream(chunk)
+    data = stream.read(size)
+    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise CRCValidationError(chunk.uncompressed_crc, zlib.crc32(data), chunk)
+    out: list[BagMessage] = []
+    head, at, message = _MESSAGE_HEAD.unpack_from, 0, Opcode.MESSAGE
+    while at < size:
+        length = int.from_bytes(data[at + 1:at + 9], 'little')
+        if data[at] == message:
+            channel, _, log_time, _ = head(data, at + 9)
+            found = names.get(channel)
+            if found is not None:
+                out.append(BagMessage(found[0], found[1], log_time,
+                                      data[at + 31:at + 9 + length]))
+        at += 9 + length
+    if any(a.log_time_ns > b.log_time_ns for a, b in itertools.pairwise(out)):
+        out.sort(key=operator.attrgetter('log_time_ns'))
+    return out

@@ -126,21 +126,22 @@ def stroke_table(strokes: Sequence) -> str:
     return '\n'.join(rows)
 
 
-def cycle_table(results, strokes: Sequence, step_pct: int = 10) -> str:
-    """Paper torques T1..T8 over the stroke cycle: mean over strokes every ``step_pct`` %.
+def cycle_table(cycle_torques: np.ndarray, step_pct: int = 10) -> str:
+    """Paper torques T1..T8 over the stroke cycle every ``step_pct`` %.
 
-    The drive is mapped to 0-40 % of the cycle and the recovery to 40-100 %, as in the
-    paper's figures.
+    ``cycle_torques`` is the (101, 8) mean over the strokes on the cycle axis, 0..100 % in
+    1 % steps (:attr:`~ergorow_ros.offline.process.ProcessSummary.cycle_torques`). The drive
+    is mapped to 0-40 % of the cycle and the recovery to 40-100 %, as in the paper's figures.
     """
-    from ergorow_ros.analytics import phase_profile
+    from ergorow_ros.analytics import phase_grid
     from ergorow_ros.model.dynamics import TORQUE_NAMES
 
-    profile = phase_profile(results.stamp_ns, results.torques, strokes, n_points=101)
+    phase_pct = phase_grid(len(cycle_torques))
     rows = ['cycle %  ' + ' '.join(f'{n:>15s}' for n in TORQUE_NAMES)]
     rows.append('         ' + ' '.join(f'{f"T{k} (N m)":>15s}' for k in range(1, 9)))
     for pct in range(0, 100, step_pct):
-        k = int(np.argmin(np.abs(profile.phase_pct - pct)))
-        rows.append(f'{pct:6d}   ' + ' '.join(f'{v:15.1f}' for v in profile.mean[k]))
+        k = int(np.argmin(np.abs(phase_pct - pct)))
+        rows.append(f'{pct:6d}   ' + ' '.join(f'{v:15.1f}' for v in cycle_torques[k]))
     return '\n'.join(rows)
 
 
@@ -153,7 +154,7 @@ def print_summary(summary, out: TextIO | None = None) -> None:
         print(f'rerun file: {summary.rrd}   (open with: rerun --bind 127.0.0.1 {summary.rrd})',
               file=out)
     print(f'inputs: {sum(summary.inputs.values())} messages on {len(summary.inputs)} topics; '
-          f'outputs: {summary.outputs} messages; {len(summary.results)} kinematic samples '
+          f'outputs: {summary.outputs} messages; {summary.rows} kinematic samples '
           f'in {summary.elapsed_s:.1f} s', file=out)
     for stream, values in d.items():
         rejected = {k.split('.', 1)[1]: v for k, v in values.items()
@@ -168,9 +169,10 @@ def print_summary(summary, out: TextIO | None = None) -> None:
           f'lumbar alerts: {summary.alerts}', file=out)
     if summary.strokes:
         print(stroke_table(summary.strokes), file=out)
+    if summary.cycle_torques is not None:
         print('\npaper torques over the cycle (mean of the complete strokes; drive 0-40 %):',
               file=out)
-        print(cycle_table(summary.results, summary.strokes), file=out)
+        print(cycle_table(summary.cycle_torques), file=out)
 
 
 def run_process(argv: Sequence[str]) -> int:
@@ -302,7 +304,7 @@ def run_demo(argv: Sequence[str]) -> int:
         shutil.rmtree(out)
     print(f'ergorow demo: processing {args.bag} (paper scenario, synthetic sensors with '
           'noise) through the live pipeline, offline\n')
-    summary = process_bag(args.bag, out, progress=not args.quiet)
+    summary = process_bag(args.bag, out, progress=not args.quiet, keep_results=False)
     print_summary(summary)
     print(f'\nNext: open the timeline with  .venv/bin/rerun --bind 127.0.0.1 {summary.rrd}\n'
           f'      inspect the bag with    .venv/bin/ergorow info {summary.bag}')

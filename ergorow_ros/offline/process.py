@@ -8,6 +8,12 @@ a rosbag2 bag holding every input message (raw bytes, recorded log times) and th
 ``marker_rate_hz``), zstd-compressed by default, plus ``OUTDIR/<name>.rrd`` for Rerun. A
 damaged or truncated bag is processed as far as it is intact; what was wrong is listed in
 the summary.
+
+Memory stays flat in the bag's length: messages are read, decoded (in batches per topic,
+:func:`ergorow_ros.msgs.cdr.decode_inputs`), processed and written chunk by chunk, the
+.rrd is streamed to its file as the rows come, and what is kept for the printed summary
+(stroke summaries, the mean torque over the cycle) grows with the strokes, not the rows.
+Only ``keep_results=True`` (library callers that want the arrays) keeps every row.
 """
 
 from __future__ import annotations
@@ -17,13 +23,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 import time
 
+import numpy as np
 from tqdm import tqdm
 
-from ergorow_ros.analytics import StrokeSummary
+from ergorow_ros.analytics import StrokeSummary, phase_normalise
 from ergorow_ros.bag import BagMessage, BagReader, BagWriter
 from ergorow_ros.errors import BagError, ParameterError
 from ergorow_ros.model.params import SegmentParams
-from ergorow_ros.msgs import convert
+from ergorow_ros.msgs import cdr, convert
 from ergorow_ros.msgs.markers import DEFAULT_RATE_HZ, MarkerEncoder
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
 from ergorow_ros.msgs.recording import open_recording
@@ -31,10 +38,21 @@ from ergorow_ros.stream.feed import InputCounters, InputQueue
 from ergorow_ros.stream.pipeline import STREAMS, Pipeline, PipelineConfig
 from ergorow_ros.stream.results import Results
 from ergorow_ros.stream.stroke_tracker import StrokeReport, StrokeTracker
-from ergorow_ros.topics import DIAGNOSTICS, JOINT_STATES, MARKER_ARRAY_TYPE, MARKERS, STROKES
+from ergorow_ros.topics import (
+    DIAGNOSTICS,
+    JOINT_STATES,
+    MARKER_ARRAY_TYPE,
+    MARKERS,
+    STRETCHER_WRENCH,
+    STROKES,
+)
 
 CHUNK_NS = 500_000_000
 """Inputs are pushed to the pipeline in chunks of this much log time."""
+CYCLE_POINTS = 101
+"""Points of the cycle axis (0..100 %) of :attr:`ProcessSummary.cycle_torques`."""
+_CYCLE_MARGIN_NS = 1_000_000_000
+"""Rows kept before the end of the last complete stroke (the next one's catch), ns."""
 
 
 @dataclass
@@ -47,6 +65,13 @@ class ProcessSummary:
     inputs: dict[str, int] = field(default_factory=dict)
     outputs: int = 0
     results: Results = field(default_factory=Results.empty)
+    """Every row, with ``keep_results=True`` only (else empty; see :attr:`rows`)."""
+    rows: int = 0
+    """Kinematic samples (rows) the pipeline produced."""
+    cycle_torques: np.ndarray | None = None
+    """(CYCLE_POINTS, 8) paper torques T1..T8 (N m) on the cycle axis (drive 0-40 %),
+    mean over the complete strokes (:func:`~ergorow_ros.analytics.phase_profile`); None
+    without a complete stroke."""
     strokes: list[StrokeSummary] = field(default_factory=list)
     partial_strokes: int = 0
     alerts: int = 0
@@ -91,7 +116,11 @@ def _chunks(messages: Iterator[BagMessage]) -> Iterator[list[BagMessage]]:
 
 
 class _Feeder:
-    """Decodes input messages into an :class:`InputQueue` and feeds it, as the node does."""
+    """Decodes input messages into an :class:`InputQueue` and feeds it, as the node does.
+
+    Each chunk's messages are decoded per topic in one batch (:func:`cdr.decode_inputs`),
+    with their log times as arrival times.
+    """
 
     def __init__(self, pipeline: Pipeline, namespace: str) -> None:
         self.pipeline = pipeline
@@ -107,21 +136,128 @@ class _Feeder:
 
     def feed(self, chunk: list[BagMessage]) -> None:
         """Decode the input messages of ``chunk`` and push them to the pipeline."""
+        taken: dict[str, tuple[list[bytes], list[int]]] = {}
         for msg in chunk:
             role = self.topics.get(msg.topic)
             if role is None:
                 continue
-            stream, fields = convert.INPUT_SAMPLES[role]
-            self.counters[stream].count(None)
-            try:
-                sample = fields(convert.decode(msg.data, msg.msgtype))
-            except Exception as err:
-                self.counters[stream].error(err)
+            if msg.msgtype != convert.INPUT_TOPICS[role]:
+                self.counters[convert.INPUT_SAMPLES[role][0]].count(None)
+                self.counters[convert.INPUT_SAMPLES[role][0]].error(
+                    f'TypeError: {msg.topic} is {msg.msgtype}, not {convert.INPUT_TOPICS[role]}')
                 continue
-            self.queue.add(stream, sample, msg.log_time_ns)  # log time = when it arrived
-            if role == JOINT_STATES:
-                self.clock_offset_ns = msg.log_time_ns - sample[0]
+            datas, log_ns = taken.setdefault(role, ([], []))
+            datas.append(msg.data)
+            log_ns.append(msg.log_time_ns)
+        for role, (datas, log_ns) in taken.items():
+            self._queue(role, datas, np.asarray(log_ns, dtype=np.int64))
         self.queue.feed(self.pipeline, self.counters)
+
+    def _queue(self, role: str, datas: list[bytes], log_ns: np.ndarray) -> None:
+        """Count and decode one topic's messages; queue them, arriving at their log times.
+
+        The batch decoders give, bit for bit, what rclpy's ``deserialize_message`` and the
+        field readers of :mod:`~ergorow_ros.msgs.convert` give message by message
+        (``test/test_process.py``); a message that does not decode is a callback error.
+        """
+        stream = convert.INPUT_SAMPLES[role][0]
+        counters = self.counters[stream]
+        counters.count_many([None] * len(datas))
+        if role == JOINT_STATES:
+            decoded = cdr.decode_joint_states(datas)
+            labels, values = decoded.names, decoded.position
+        else:
+            decoded = cdr.decode_wrenches(datas)
+            labels, values = decoded.frame_id, decoded.wrench
+            if role != STRETCHER_WRENCH:
+                values = values[:, :3]
+        stamps = decoded.stamp_ns
+        if decoded.errors:
+            for _, reason in decoded.errors:
+                counters.error(reason)
+            keep = np.flatnonzero(decoded.ok)
+            stamps, log_ns = stamps[keep], log_ns[keep]
+            labels = [labels[k] for k in keep]
+            values = [values[k] for k in keep] if isinstance(values, list) else values[keep]
+        self.queue.add_batch(stream, stamps, labels, values, log_ns)
+        if role == JOINT_STATES and len(stamps):
+            self.clock_offset_ns = int(log_ns[-1] - stamps[-1])
+
+
+class _CycleMean:
+    """The mean of the paper torques over the complete strokes on the cycle axis, online.
+
+    Keeps the rows since the last complete stroke's end (at most ``history_s``) and adds
+    each stroke's curve (:func:`phase_normalise`) to a sum as its summary comes.
+    """
+
+    def __init__(self, history_s: float = 60.0) -> None:
+        self._stamp = np.zeros(0, dtype=np.int64)
+        self._torques = np.zeros((0, 8))
+        self._history_ns = round(history_s * 1e9)
+        self.sum = np.zeros((CYCLE_POINTS, 8))
+        self.count = 0
+
+    def push(self, results: Results, summaries: list[StrokeSummary]) -> None:
+        """Add the rows of ``results``, then the curves of the strokes just completed."""
+        stamp = np.concatenate([self._stamp, results.stamp_ns])
+        torques = np.concatenate([self._torques, results.torques])
+        back = np.flatnonzero(np.diff(stamp) <= 0)  # a new clock epoch starts over
+        start = int(back[-1]) + 1 if back.size else 0
+        stamp, torques = stamp[start:], torques[start:]
+        for s in summaries:
+            if len(stamp) > 1 and stamp[0] <= s.catch_ns and s.end_ns <= stamp[-1]:
+                self.sum += phase_normalise(stamp, torques, s, CYCLE_POINTS)
+                self.count += 1
+        if len(stamp):
+            keep = stamp >= max([int(stamp[-1]) - self._history_ns,
+                                 *(s.end_ns - _CYCLE_MARGIN_NS for s in summaries)])
+            stamp, torques = stamp[keep], torques[keep]
+        self._stamp, self._torques = stamp, torques
+
+    @property
+    def mean(self) -> np.ndarray | None:
+        """(CYCLE_POINTS, 8) mean curve, or None before the first complete stroke."""
+        return self.sum / self.count if self.count else None
+
+
+class _RrdStream:
+    """The .rrd, written as the rows come (:class:`~ergorow_ros.viz.RerunLogger`).
+
+    Opened at the first rows, so a run without rows writes no file.
+    """
+
+    def __init__(self, path: Path, params: SegmentParams, recording_id: str | None,
+                 spawn: bool, connect_url: str | None) -> None:
+        self.path = path
+        self._params = params
+        self._sinks = {'recording_id': recording_id, 'spawn': spawn,
+                       'connect_url': connect_url}
+        self._log = None
+
+    def push(self, results: Results, report: StrokeReport) -> None:
+        """Log one chunk's rows, its stroke events and alerts, and its complete strokes."""
+        if self._log is None:
+            if not len(results):
+                return
+            from ergorow_ros.viz import RerunLogger
+
+            self._log = RerunLogger(rrd_path=self.path, **self._sinks)
+            self._log.log_static(self._params)
+        self._log.log_results(results)
+        events = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in report.events]
+        events += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
+                   for a in report.alerts]
+        if events:
+            self._log.log_events(events)
+        self._log.log_strokes(report.summaries)
+
+    def close(self) -> Path | None:
+        """Flush and close; the file's path, or None if no rows came."""
+        if self._log is None:
+            return None
+        self._log.close()
+        return self.path
 
 
 def _diagnostics_message(stamp_ns: int, pipeline: Pipeline, feeder: _Feeder) -> bytes:
@@ -191,19 +327,29 @@ def _copy_inputs(writer: BagWriter, chunk: list[BagMessage], replaced: set[str],
 
 def _run(reader: BagReader, writer: BagWriter, replaced: set[str], feeder: _Feeder,
          tracker: StrokeTracker, markers: MarkerEncoder | None, summary: ProcessSummary,
-         bar: tqdm) -> Results:
-    """Copy, feed and track every message chunk by chunk, write what comes out; the results.
+         bar: tqdm, rrd: _RrdStream | None, keep_results: bool) -> None:
+    """Copy, feed and track every message chunk by chunk, write and log what comes out.
 
     The run's counters go in last, as one ``/diagnostics`` message.
     """
     pipeline = feeder.pipeline
     lag_ns = round(pipeline.lag_s * 1e9)
     parts: list[Results] = []
+    cycle = _CycleMean()
+    last = None
 
     def write(results: Results, report: StrokeReport) -> None:
-        parts.append(results)
+        nonlocal last
         summary.outputs += _write_outputs(writer, summary.namespace, results, report,
                                           feeder.clock_offset_ns, lag_ns, markers)
+        summary.rows += len(results)
+        if len(results):
+            last = int(results.stamp_ns[-1])
+        cycle.push(results, report.summaries)
+        if rrd is not None:
+            rrd.push(results, report)
+        if keep_results:
+            parts.append(results)
 
     for chunk in _chunks(reader.messages()):
         _copy_inputs(writer, chunk, replaced, summary)
@@ -214,13 +360,12 @@ def _run(reader: BagReader, writer: BagWriter, replaced: set[str], feeder: _Feed
     res = pipeline.flush()
     write(res, tracker.push(res))
     write(Results.empty(), tracker.close())
-    results = Results.concatenate(parts)
-    if len(results):
-        last = int(results.stamp_ns[-1])
+    summary.results = Results.concatenate(parts)
+    summary.cycle_torques = cycle.mean
+    if last is not None:
         writer.write(DIAGNOSTICS, _diagnostics_message(last, pipeline, feeder),
                      last + lag_ns + feeder.clock_offset_ns)
         summary.outputs += 1
-    return results
 
 
 def process_bag(bag_path: str | Path, out_dir: str | Path, *,
@@ -228,7 +373,7 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                 rerun: bool = True, progress: bool = True,
                 recording_id: str | None = None, rerun_spawn: bool = False,
                 rerun_connect: str | None = None, marker_rate_hz: float = DEFAULT_RATE_HZ,
-                compression: str | None = 'zstd') -> ProcessSummary:
+                compression: str | None = 'zstd', keep_results: bool = True) -> ProcessSummary:
     """Process ``bag_path`` into ``out_dir``; see the module docstring.
 
     ``config`` defaults to :meth:`PipelineConfig.offline` (zero lag). With ``rerun`` the
@@ -236,6 +381,8 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     ``rerun+http://`` URL) also streams to a running one. ``marker_rate_hz`` is the rate
     of ``rower/markers`` in poses per second of sensor time (0: no markers);
     ``compression`` the output bag's chunk compression (``'zstd'``, ``'lz4'`` or None).
+    ``keep_results`` keeps every row in :attr:`ProcessSummary.results` (memory grows with
+    the bag, about 0.5 kB a row); ``ergorow process`` does not.
 
     Raises
     ------
@@ -260,34 +407,20 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                              problems=list(reader.problems))
     bar = tqdm(total=reader.message_count, unit='msg', disable=not progress,
                desc=f'ergorow process {name}')
-    with writer:
-        summary.results = _run(reader, writer, replaced, feeder, tracker, markers, summary,
-                               bar)
-    bar.close()
+    rrd = (_RrdStream(out_dir / f'{name}.rrd', pipeline.params, recording_id, rerun_spawn,
+                      rerun_connect) if rerun else None)
+    try:
+        with writer:
+            _run(reader, writer, replaced, feeder, tracker, markers, summary, bar, rrd,
+                 keep_results)
+    finally:
+        bar.close()
+        if rrd is not None:
+            summary.rrd = rrd.close()
     summary.strokes = tracker.summaries
     summary.partial_strokes = len(tracker.partials)
     summary.alerts = sum(1 for a in tracker.alerts if a.kind == 'start')
     summary.diagnostics = pipeline.diagnostics()
     summary.decode_errors = feeder.decode_errors
-    if rerun and len(summary.results):
-        summary.rrd = _write_rrd(out_dir / f'{name}.rrd', summary.results, pipeline.params,
-                                 tracker, recording_id, rerun_spawn, rerun_connect)
     summary.elapsed_s = time.perf_counter() - started
     return summary
-
-
-def _write_rrd(path: Path, results: Results, params: SegmentParams, tracker: StrokeTracker,
-               recording_id: str | None, spawn: bool, connect_url: str | None) -> Path:
-    from ergorow_ros.viz import RerunLogger
-
-    with RerunLogger(rrd_path=path, recording_id=recording_id, spawn=spawn,
-                     connect_url=connect_url) as log:
-        log.log_static(params)
-        log.log_results(results)
-        events = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in tracker.events]
-        events += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
-                   for a in tracker.alerts]
-        if events:
-            log.log_events(sorted(events))
-        log.log_strokes(tracker.summaries)
-    return path
