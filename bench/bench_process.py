@@ -1,16 +1,29 @@
-"""Cost of ``ergorow process`` with and without the Rerun .rrd, on one 60 s bag.
+"""Cost of ``ergorow process`` with and without the Rerun .rrd, and its memory series.
 
-Run: ``.venv/bin/python -m bench.bench_process [--strokes 26] [--repeat 3]``. A synthetic
-scenario-A bag of 60 s (joint states 200 Hz, both wrenches 1 kHz, ~150k messages) is
-written once; then ``process_bag`` runs on it alternately with ``rerun=False`` and
-``rerun=True`` (best of 3 each, same process). Target (issue 5): Rerun adds at most 50 % to
-``ergorow process``.
+Run: ``.venv/bin/python -m bench.bench_process [--strokes 26] [--repeat 3]
+[--minutes 1,5,10,30,60] [--configs default,adaptive]``.
+
+1. Rerun's share: a synthetic scenario-A bag of 60 s (joint states 200 Hz, both wrenches
+   1 kHz, ~150k messages) is written once; then ``process_bag`` runs on it alternately with
+   ``rerun=False`` and ``rerun=True`` (best of 3 each, same process). Target (issue 5): Rerun
+   adds at most 50 % to ``ergorow process``.
+2. Memory series (``--minutes``, issue 14): synthetic bags of each length are generated
+   into a temporary directory (never kept); each is processed by a child process
+   (``nice -n 10``, the CLI's path: rows not kept) per configuration (``default``:
+   :meth:`PipelineConfig.offline`, ``adaptive``: :meth:`PipelineConfig.adaptive_offline`)
+   without and with the .rrd. Reported: the child's peak RSS (``os.wait4``), its CPU
+   seconds inside ``process_bag`` and the real-time factor, data seconds / those CPU
+   seconds. Targets: at least 20x real time on one core; peak RSS within 10 % from the
+   shortest to the longest bag.
 """
 
 import argparse
+import json
 import os
 from pathlib import Path
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 
@@ -19,14 +32,81 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
 from bench.common import load, machine
 from ergorow_ros.offline.process import process_bag
 from ergorow_ros.offline.synth_bag import write_synth_bag
+from ergorow_ros.stream.pipeline import PipelineConfig
 from ergorow_ros.synth import SynthConfig, synthesize
+
+CONFIGS = {'default': PipelineConfig.offline, 'adaptive': PipelineConfig.adaptive_offline}
+"""Pipeline configurations of the memory series, by name."""
+RATE_SPM = 26.0
+"""Stroke rate of the synthetic bags (the synthesiser's default), strokes per minute."""
+
+
+def child(bag: str, out: str, config: str, rrd: bool) -> None:
+    """Process one bag as ``ergorow process`` does and print its CPU seconds as JSON."""
+    t0 = time.process_time()
+    summary = process_bag(bag, out, config=CONFIGS[config](), rerun=rrd, progress=False,
+                          keep_results=False)
+    print(json.dumps({'cpu_s': time.process_time() - t0, 'rows': summary.rows,
+                      'strokes': len(summary.strokes)}))
+
+
+def measure(bag: Path, out: Path, config: str, rrd: bool) -> dict:
+    """Run :func:`child` under ``nice -n 10``; its peak RSS (MB), CPU seconds and counts."""
+    cmd = ['nice', '-n', '10', sys.executable, '-m', 'bench.bench_process', '--child',
+           str(bag), str(out), config, '1' if rrd else '0']
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    stdout = proc.stdout.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise RuntimeError(f'{cmd} failed with status {proc.returncode}')
+    found = json.loads(stdout.strip().splitlines()[-1])
+    shutil.rmtree(out)
+    return {**found, 'rss_mb': usage.ru_maxrss / 1024,
+            'child_cpu_s': usage.ru_utime + usage.ru_stime}
+
+
+def memory_series(minutes: list[float], configs: list[str], work: Path) -> None:
+    """Generate the bags one at a time, measure every configuration, print the table."""
+    print('| data (min) | configuration | .rrd | peak RSS (MB) | CPU in process_bag (s) '
+          '| real time factor | child CPU incl. start-up (s) |')
+    print('|---|---|---|---|---|---|---|')
+    rss: dict[tuple[str, bool], list[float]] = {}
+    for m in minutes:
+        cfg = SynthConfig(strokes=max(1, round(m * RATE_SPM)), stroke_rate_spm=RATE_SPM,
+                          kin_rate_hz=200, handle_rate_hz=1000, seat_rate_hz=1000)
+        bag = write_synth_bag(synthesize(cfg), work / f'bag_{m:g}')
+        for config in configs:
+            for rrd in (False, True):
+                r = measure(bag, work / 'out', config, rrd)
+                rss.setdefault((config, rrd), []).append(r['rss_mb'])
+                print(f'| {cfg.duration_s / 60:.1f} | {config} | {"yes" if rrd else "no"} '
+                      f'| {r["rss_mb"]:.0f} | {r["cpu_s"]:.1f} '
+                      f'| {cfg.duration_s / r["cpu_s"]:.1f}x | {r["child_cpu_s"]:.1f} |',
+                      flush=True)
+        shutil.rmtree(bag)
+    for (config, rrd), values in rss.items():
+        print(f'peak RSS {config}, .rrd {"yes" if rrd else "no"}: {min(values):.0f} to '
+              f'{max(values):.0f} MB ({100 * (max(values) / min(values) - 1):.1f} % from '
+              f'shortest to longest; target <= 10 %)')
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--strokes', type=int, default=26, help='strokes of the bag (26: 60 s)')
     parser.add_argument('--repeat', type=int, default=3, help='pairs of runs')
+    parser.add_argument('--minutes', default='',
+                        help='memory series: bag lengths in minutes, comma-separated '
+                             '(e.g. 1,5,10,30,60; empty: none)')
+    parser.add_argument('--configs', default='default,adaptive',
+                        help=f'memory series: configurations among {sorted(CONFIGS)}')
+    parser.add_argument('--child', nargs=4, metavar=('BAG', 'OUT', 'CONFIG', 'RRD'),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.child:
+        bag, out, config, rrd = args.child
+        child(bag, out, config, rrd == '1')
+        return
     repeat = args.repeat
     work = Path(tempfile.mkdtemp(prefix='ergorow-bench-'))
     try:
@@ -48,7 +128,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f'machine: {machine()}')
         print(f'{load()} at end')
         print(f'bag: {cfg.duration_s:.0f} s, {messages} input messages, '
-              f'{len(summary.results)} kinematic samples')
+              f'{summary.rows} kinematic samples')
         print(f'process without rerun: {base:6.2f} s  ({messages / base:8.0f} msg/s, '
               f'{cfg.duration_s / base:5.1f}x real time); all runs '
               + ', '.join(f'{t:.2f}' for t in times[False]) + ' s')
@@ -56,6 +136,10 @@ def main(argv: list[str] | None = None) -> None:
               + ', '.join(f'{t:.2f}' for t in times[True]) + ' s')
         print(f'rerun adds {100 * (with_rrd / base - 1):.0f} % best against best '
               f'({min(pairs):.0f} to {max(pairs):.0f} % run by run; target <= 50 %)')
+        if args.minutes:
+            memory_series([float(m) for m in args.minutes.split(',')],
+                          args.configs.split(','), work)
+            print(f'{load()} at end')
     finally:
         shutil.rmtree(work, ignore_errors=True)
 

@@ -198,3 +198,100 @@ def test_final_diagnostics_in_output_bag(processed):
     joint = status['ergorow process: joint_states']
     assert int(joint['accepted']) == processed.inputs['/joint_states']
     assert 'hip_residual_rms_m' in joint
+
+
+def _message_by_message(bag: Path, config):
+    """The rows of the old offline path, the reference: mcap's own log-time-ordered reader,
+    rclpy's ``deserialize_message`` and the field readers per message, one sample at a time
+    into the queue, the same 0.5 s chunks of log time."""
+    from mcap.reader import SeekingReader
+
+    from ergorow_ros.bag.reader import BagMessage
+    from ergorow_ros.msgs import convert
+    from ergorow_ros.offline.process import _chunks, find_namespace
+    from ergorow_ros.stream.feed import InputCounters, InputQueue
+    from ergorow_ros.stream.pipeline import STREAMS, Pipeline
+    from ergorow_ros.stream.results import Results
+
+    reader = BagReader(bag)
+    roles = {f'{find_namespace(reader.topics)}/{t}': t for t in convert.INPUT_TOPICS}
+    messages = []
+    for scan in reader.scans:
+        names = {cid: (ch.topic, scan.schemas[ch.schema_id].name)
+                 for cid, ch in scan.channels.items()}
+        with open(scan.path, 'rb') as f:
+            messages += [BagMessage(*names[ch.id], m.log_time, m.data)
+                         for _, ch, m in SeekingReader(f, validate_crcs=True).iter_messages()]
+    assert messages == list(reader.messages())     # the chunk-by-chunk reader: same order
+    pipeline = Pipeline(config)
+    queue, counters = InputQueue(), {s: InputCounters() for s in STREAMS}
+    parts = []
+    for chunk in _chunks(iter(messages)):
+        for msg in chunk:
+            if msg.topic in roles:
+                stream, fields = convert.INPUT_SAMPLES[roles[msg.topic]]
+                queue.add(stream, fields(convert.decode(msg.data, msg.msgtype)),
+                          msg.log_time_ns)
+        queue.feed(pipeline, counters)
+        parts.append(pipeline.pop())
+    parts.append(pipeline.flush())
+    return Results.concatenate(parts)
+
+
+@pytest.mark.parametrize('name', ['scenario_a', 'scenario_b'])
+def test_batch_decoding_gives_the_rows_of_message_by_message_decoding(name, tmp_path):
+    """Bit for bit: both decoders read the same IEEE doubles and stamps from the same bytes,
+    and the pipeline sees the same samples, arrival times and chunks."""
+    from ergorow_ros.stream.pipeline import PipelineConfig
+
+    config = PipelineConfig.offline()
+    reference = _message_by_message(ROOT / 'bags' / name, config)
+    got = process_bag(ROOT / 'bags' / name, tmp_path, config=config, rerun=False,
+                      progress=False).results
+    assert len(got) == len(reference) > 1000
+    for key, value in vars(reference).items():
+        np.testing.assert_array_equal(getattr(got, key), value, err_msg=f'{name}: {key}')
+
+
+def test_rows_not_kept_by_default_cli_path(processed, tmp_path):
+    """keep_results=False keeps no row, counts them, and gives the same cycle table: the
+    online mean differs from phase_profile over all rows only by the float rounding of
+    stamps near 1.7e18 ns (256 ns steps) against another origin, far below 1e-3 N m."""
+    from ergorow_ros.analytics import phase_profile
+
+    lean = process_bag(ROOT / 'bags' / 'scenario_a', tmp_path, rerun=False, progress=False,
+                       keep_results=False)
+    assert len(lean.results) == 0 and lean.rows == len(processed.results)
+    assert [s.index for s in lean.strokes] == [s.index for s in processed.strokes]
+    full = phase_profile(processed.results.stamp_ns, processed.results.torques,
+                         processed.strokes).mean
+    np.testing.assert_allclose(lean.cycle_torques, full, rtol=0, atol=1e-3)
+
+
+def test_cli_many_bags_in_parallel_with_exit_status(tmp_path):
+    junk = tmp_path / 'junk'
+    junk.mkdir()
+    (junk / 'junk_0.mcap').write_bytes(b'not an mcap file')
+    out = tmp_path / 'out'
+    run = subprocess.run([str(BIN / 'ergorow'), 'process', str(ROOT / 'bags' / 'scenario_a'),
+                          str(ROOT / 'bags' / 'scenario_b'), str(junk), '-o', str(out),
+                          '-j', '2', '-q', '--no-rerun'], capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 1, run.stderr            # partial: one of three unusable
+    lines = run.stdout.splitlines()
+    assert sum(line.startswith('ok ') for line in lines) == 2
+    assert any(line.startswith('unusable') and 'junk' in line for line in lines)
+    assert lines[-1] == '3 bags: 2 ok, 0 partial, 1 unusable; exit status 1'
+    for name in ('scenario_a', 'scenario_b'):
+        assert (out / name / 'metadata.yaml').is_file()
+
+
+def test_exit_status_of_many_bags():
+    from ergorow_ros.offline.batch import Outcome, exit_status
+
+    ok, partial, unusable = Outcome.OK, Outcome.PARTIAL, Outcome.UNUSABLE
+    assert exit_status([ok, ok]) == 0
+    assert exit_status([ok, partial]) == 1
+    assert exit_status([ok, unusable]) == 1
+    assert exit_status([unusable, unusable]) == 2
+    assert exit_status([]) == 2

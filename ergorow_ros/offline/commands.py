@@ -176,15 +176,22 @@ def print_summary(summary, out: TextIO | None = None) -> None:
 
 
 def run_process(argv: Sequence[str]) -> int:
-    """``ergorow process BAG -o OUTDIR``: run the pipeline over a bag."""
+    """``ergorow process BAG... -o OUTDIR [-j N]``: run the pipeline over one or more bags."""
     from ergorow_ros.msgs.markers import DEFAULT_RATE_HZ
 
     p = argparse.ArgumentParser(prog='ergorow process', formatter_class=HelpFormatter,
                                 description='Run the pipeline over a bag, write its inputs '
                                             'and outputs (rower/markers included) into a new '
-                                            'bag OUTDIR/<name>/ and OUTDIR/<name>.rrd.')
-    p.add_argument('bag', help='input bag directory or .mcap file')
+                                            'bag OUTDIR/<name>/ and OUTDIR/<name>.rrd. With '
+                                            'several bags (a season of sessions), each gets '
+                                            'its own OUTDIR/<name>/ and .rrd, -j of them at '
+                                            'a time in parallel processes; one line per bag, '
+                                            'and the exit status is 0 when every bag was ok, '
+                                            '2 when none was usable, else 1.')
+    p.add_argument('bag', nargs='+', help='input bag directories or .mcap files')
     p.add_argument('-o', '--output', required=True, metavar='OUTDIR', help='output directory')
+    p.add_argument('-j', '--jobs', type=int, default=1, metavar='N',
+                   help='bags processed at a time, one process each (count)')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
                    help='chunk compression of the output bag')
     p.add_argument('--marker-rate', type=float, default=DEFAULT_RATE_HZ, metavar='HZ',
@@ -199,13 +206,28 @@ def run_process(argv: Sequence[str]) -> int:
     p.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
     add_pipeline_options(p)
     args = p.parse_args(argv)
+    if args.jobs < 1:
+        p.error(f'-j/--jobs must be at least 1, got {args.jobs}')
+    options = {'config': pipeline_config(args), 'rerun': not args.no_rerun,
+               'marker_rate_hz': args.marker_rate,
+               'compression': None if args.compression == 'none' else args.compression}
+    if len(args.bag) > 1:
+        if args.rerun_spawn or args.rerun_connect:
+            p.error('--rerun-spawn and --rerun-connect take one bag')
+        from ergorow_ros.offline.batch import exit_status, process_many
+
+        done = process_many(args.bag, args.output, args.jobs, options, progress=not args.quiet)
+        status = exit_status(d.outcome for d in done)
+        counts = {name: sum(d.outcome.name == name for d in done)
+                  for name in ('OK', 'PARTIAL', 'UNUSABLE')}
+        print(f'{len(done)} bags: {counts["OK"]} ok, {counts["PARTIAL"]} partial, '
+              f'{counts["UNUSABLE"]} unusable; exit status {status}')
+        return status
     from ergorow_ros.offline.process import process_bag
 
-    summary = process_bag(args.bag, args.output, config=pipeline_config(args),
-                          rerun=not args.no_rerun, progress=not args.quiet,
+    summary = process_bag(args.bag[0], args.output, progress=not args.quiet,
                           rerun_spawn=args.rerun_spawn, rerun_connect=args.rerun_connect,
-                          marker_rate_hz=args.marker_rate,
-                          compression=None if args.compression == 'none' else args.compression)
+                          keep_results=False, **options)
     print_summary(summary)
     return 0
 
