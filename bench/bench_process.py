@@ -11,7 +11,7 @@ Run: ``.venv/bin/python -m bench.bench_process [--strokes 26] [--repeat 3]
    into a temporary directory (never kept); each is processed by a child process
    (``nice -n 10``, the CLI's path: rows not kept) per configuration (``default``:
    :meth:`PipelineConfig.offline`, ``adaptive``: :meth:`PipelineConfig.adaptive_offline`)
-   without and with the .rrd. Reported: the child's peak RSS (``os.wait4``), its CPU
+   without and with the .rrd. Reported: the child's peak RSS (``VmHWM``), its CPU
    seconds inside ``process_bag`` and the real-time factor, data seconds / those CPU
    seconds. Targets: at least 20x real time on one core; peak RSS within 10 % from the
    shortest to the longest bag.
@@ -46,12 +46,20 @@ def child(bag: str, out: str, config: str, rrd: bool) -> None:
     t0 = time.process_time()
     summary = process_bag(bag, out, config=CONFIGS[config](), rerun=rrd, progress=False,
                           keep_results=False)
-    print(json.dumps({'cpu_s': time.process_time() - t0, 'rows': summary.rows,
-                      'strokes': len(summary.strokes)}))
+    cpu_s = time.process_time() - t0
+    with open('/proc/self/status') as f:
+        hwm_kb = next(int(line.split()[1]) for line in f if line.startswith('VmHWM:'))
+    print(json.dumps({'cpu_s': cpu_s, 'rows': summary.rows, 'strokes': len(summary.strokes),
+                      'rss_mb': hwm_kb / 1024}))
 
 
 def measure(bag: Path, out: Path, config: str, rrd: bool) -> dict:
-    """Run :func:`child` under ``nice -n 10``; its peak RSS (MB), CPU seconds and counts."""
+    """Run :func:`child` under ``nice -n 10``; its peak RSS (MB), CPU seconds and counts.
+
+    The peak RSS is the child's ``VmHWM`` (its own address space since the exec), not the
+    ``ru_maxrss`` of ``os.wait4``: Linux carries the high-water mark of the forked copy of
+    this (large) parent across the exec into ``ru_maxrss``.
+    """
     cmd = ['nice', '-n', '10', sys.executable, '-m', 'bench.bench_process', '--child',
            str(bag), str(out), config, '1' if rrd else '0']
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
@@ -62,8 +70,7 @@ def measure(bag: Path, out: Path, config: str, rrd: bool) -> dict:
         raise RuntimeError(f'{cmd} failed with status {proc.returncode}')
     found = json.loads(stdout.strip().splitlines()[-1])
     shutil.rmtree(out)
-    return {**found, 'rss_mb': usage.ru_maxrss / 1024,
-            'child_cpu_s': usage.ru_utime + usage.ru_stime}
+    return {**found, 'child_cpu_s': usage.ru_utime + usage.ru_stime}
 
 
 def memory_series(minutes: list[float], configs: list[str], work: Path) -> None:

@@ -70,6 +70,13 @@ class FileInfo:
             self.duration_ns = end_ns - self.starting_time_ns
         self.message_count += 1
 
+    def add_span(self, first_ns: int, last_ns: int, count: int) -> None:
+        """Count ``count`` messages logged between ``first_ns`` and ``last_ns`` (any order)."""
+        if count:
+            self.add(first_ns)
+            self.add(last_ns)
+            self.message_count += count - 2
+
     def to_dict(self) -> dict[str, object]:
         """The ``files`` entry."""
         return {

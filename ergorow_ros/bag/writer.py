@@ -204,6 +204,43 @@ class BagWriter:
             elif log_time_ns - self._last_flush_ns >= self._flush_period_ns:
                 self._flush(log_time_ns)
 
+    def write_batch(self, messages: Sequence[tuple[str, bytes, int]]) -> None:
+        """Append ``(topic, data, log_time_ns)`` messages in order (publish time = log time).
+
+        The same as :meth:`write` for each message in turn, under one lock, with the
+        bookkeeping done once per batch (a flush after the batch, not inside it) when the
+        writer does not split; a splitting writer writes them one by one. Every topic and
+        the first and last log times are checked before anything is written.
+        """
+        if not messages:
+            return
+        if self._max_size is not None or self._max_duration_ns is not None:
+            for topic, data, log_time_ns in messages:
+                self.write(topic, data, log_time_ns)
+            return
+        times = [m[2] for m in messages]
+        first = _stamp('log_time_ns', min(times))
+        last = _stamp('log_time_ns', max(times))
+        counts: dict[str, int] = {}
+        for topic, _, _ in messages:
+            counts[topic] = counts.get(topic, 0) + 1
+        with self._lock:
+            self._check_open()
+            unknown = sorted(set(counts) - set(self._topics))
+            if unknown:
+                raise ParameterError('topic', unknown, 'must be declared with add_topic() first')
+            ids, add = self._channel_ids, self._writer.add_message
+            for topic, data, log_time_ns in messages:
+                add(ids[topic], log_time_ns, data, log_time_ns)
+            self._metadata.files[-1].add_span(first, last, len(messages))
+            for topic, n in counts.items():
+                self._topics[topic].message_count += n
+            self._last_log_ns = times[-1]
+            if self._last_flush_ns is None:
+                self._last_flush_ns = times[0]
+            if times[-1] - self._last_flush_ns >= self._flush_period_ns:
+                self._flush(times[-1])
+
     def flush(self) -> None:
         """Close the open chunk and flush it to the operating system now."""
         with self._lock:

@@ -278,17 +278,17 @@ def _diagnostics_message(stamp_ns: int, pipeline: Pipeline, feeder: _Feeder) -> 
 def _write_outputs(writer: BagWriter, namespace: str, results: Results, report: StrokeReport,
                    log_offset_ns: int, lag_ns: int, markers: MarkerEncoder | None) -> int:
     """Write one chunk's outputs, logged when the node would have published them."""
-    count = 0
-    for topic, stamp, data in encode_results(results):
-        writer.write(f'{namespace}/{topic}', data, stamp + lag_ns + log_offset_ns)
-        count += 1
-    for stamp, data in markers.encode(results) if markers is not None else ():
-        writer.write(f'{namespace}/{MARKERS}', data, stamp + lag_ns + log_offset_ns)
-        count += 1
-    for stamp, data in report_messages(report):
-        writer.write(f'{namespace}/{STROKES}', data, stamp + log_offset_ns)
-        count += 1
-    return count
+    batch = []
+    shift = lag_ns + log_offset_ns
+    batch += [(f'{namespace}/{topic}', data, stamp + shift)
+              for topic, stamp, data in encode_results(results)]
+    if markers is not None:
+        batch += [(f'{namespace}/{MARKERS}', data, stamp + shift)
+                  for stamp, data in markers.encode(results)]
+    batch += [(f'{namespace}/{STROKES}', data, stamp + log_offset_ns)
+              for stamp, data in report_messages(report)]
+    writer.write_batch(batch)
+    return len(batch)
 
 
 def _open_output(reader: BagReader, path: Path, namespace: str,
@@ -317,12 +317,12 @@ def _open_output(reader: BagReader, path: Path, namespace: str,
 def _copy_inputs(writer: BagWriter, chunk: list[BagMessage], replaced: set[str],
                  summary: ProcessSummary) -> None:
     """Copy ``chunk`` into the output bag (raw bytes, recorded log times) but ``replaced``."""
-    for msg in chunk:
-        if msg.topic in replaced:
-            summary.replaced += 1
-            continue
-        writer.write(msg.topic, msg.data, msg.log_time_ns)
-        summary.inputs[msg.topic] = summary.inputs.get(msg.topic, 0) + 1
+    kept = [(msg.topic, msg.data, msg.log_time_ns) for msg in chunk
+            if msg.topic not in replaced]
+    summary.replaced += len(chunk) - len(kept)
+    writer.write_batch(kept)
+    for topic, _, _ in kept:
+        summary.inputs[topic] = summary.inputs.get(topic, 0) + 1
 
 
 def _run(reader: BagReader, writer: BagWriter, replaced: set[str], feeder: _Feeder,
