@@ -38,7 +38,7 @@ MESSAGES = {'builtin_interfaces', 'diagnostic_msgs', 'geometry_msgs', 'rosgraph_
 NUMERIC = {'numpy', 'scipy', 'yaml'}
 LIBRARIES = {
     **dict.fromkeys(CORE, NUMERIC),
-    'bag': {'numpy', 'yaml', 'mcap'},
+    'bag': {'numpy', 'yaml', 'mcap', 'zstandard', 'lz4'},
     'msgs': {'numpy', 'rclpy.serialization', *MESSAGES},
     'viz': {'numpy', 'rerun', 'rerun_bindings', 'pyarrow'},
     'offline': {'numpy', 'tqdm'},

@@ -17,9 +17,10 @@ import threading
 from types import TracebackType
 
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 
 from ergorow_ros import __version__
+from ergorow_ros.bag.mcap_writer import ChunkWriter
 from ergorow_ros.bag.metadata import BagMetadata, FileInfo, TopicInfo, write_metadata
 from ergorow_ros.bag.qos_profiles import RELIABLE, QosProfile, to_yaml_string
 from ergorow_ros.bag.schemas import message_definition, normalize, type_hash
@@ -34,8 +35,6 @@ DEFAULT_CHUNK_SIZE = 768 * 1024
 """Chunk size of the mcap C++ library vendored by Jazzy (v1.3.0)."""
 COMPRESSIONS = {None: CompressionType.NONE, 'zstd': CompressionType.ZSTD,
                 'lz4': CompressionType.LZ4}
-_MESSAGE_OVERHEAD = 31
-"""Bytes of an MCAP Message record besides its data (opcode, length, ids, times)."""
 
 
 class BagWriter:
@@ -152,11 +151,8 @@ class BagWriter:
                 self._finish_file()
                 self._open_file()
                 current, self._last_flush_ns = self._metadata.files[-1], None
-            before = self._stream.tell()
             self._writer.add_message(self._channel_ids[topic], log_time_ns, bytes(data),
                                      publish_time_ns)
-            self._pending = 0 if self._stream.tell() != before else (
-                self._pending + _MESSAGE_OVERHEAD + len(data))
             current.add(log_time_ns)
             info.message_count += 1
             self._last_log_ns = log_time_ns
@@ -189,12 +185,8 @@ class BagWriter:
                 self._open_file()
                 current, self._last_flush_ns = self._metadata.files[-1], None
             channel, add = self._channel_ids[topic], self._writer.add_message
-            before = self._stream.tell()
-            size = 0
             for data, sent in zip(datas, publish, strict=True):
                 add(channel, log_time_ns, bytes(data), sent)
-                size += _MESSAGE_OVERHEAD + len(data)
-            self._pending = 0 if self._stream.tell() != before else self._pending + size
             for _ in datas:
                 current.add(log_time_ns)
             info.message_count += len(datas)
@@ -271,7 +263,8 @@ class BagWriter:
             raise BagError(self.path, 'bag writer is closed')
 
     def _should_split(self, current: FileInfo, log_time_ns: int) -> bool:
-        if self._max_size is not None and self._stream.tell() + self._pending >= self._max_size:
+        if self._max_size is not None and (self._stream.tell() + self._writer.pending_bytes
+                                           >= self._max_size):
             return True
         return (self._max_duration_ns is not None
                 and log_time_ns - current.starting_time_ns > self._max_duration_ns)
@@ -280,13 +273,12 @@ class BagWriter:
         name = f'{self.path.name}_{len(self._metadata.files)}.mcap'
         self._metadata.files.append(FileInfo(name))
         self._stream = open(self.path / name, 'wb')
-        self._writer = Writer(self._stream, chunk_size=self._chunk_size,
-                              compression=self._compression)
+        self._writer = ChunkWriter(self._stream, chunk_size=self._chunk_size,
+                                   compression=self._compression)
         self._writer.start(profile=Profile.ROS2, library=LIBRARY)
         self._write_metadata_record()
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}
-        self._pending = 0
         for info in self._topics.values():
             self._register(info)
         self._writer.flush()
@@ -306,7 +298,6 @@ class BagWriter:
 
     def _flush(self, log_time_ns: int | None) -> None:
         self._writer.flush()
-        self._pending = 0
         self._last_flush_ns = log_time_ns
 
     def _finish_file(self) -> None:

@@ -224,27 +224,43 @@ class _CycleMean:
 class _RrdStream:
     """The .rrd, written as the rows come (:class:`~ergorow_ros.viz.RerunLogger`).
 
-    Opened at the first rows, so a run without rows writes no file.
+    Rows, events and strokes are sent in batches of at least ``batch_s`` of rows (Rerun's
+    cost is mostly per send), so at most that much is held; opened at the first rows, so a
+    run without rows writes no file.
     """
 
     def __init__(self, path: Path, params: SegmentParams, recording_id: str | None,
-                 spawn: bool, connect_url: str | None) -> None:
+                 spawn: bool, connect_url: str | None, batch_s: float = 10.0) -> None:
         self.path = path
         self._params = params
         self._sinks = {'recording_id': recording_id, 'spawn': spawn,
                        'connect_url': connect_url}
+        self._batch_ns = round(batch_s * 1e9)
+        self._rows: list[Results] = []
+        self._report = StrokeReport()
         self._log = None
 
     def push(self, results: Results, report: StrokeReport) -> None:
-        """Log one chunk's rows, its stroke events and alerts, and its complete strokes."""
+        """Queue one chunk's rows and tracker report; send them once a batch is full."""
+        if len(results):
+            self._rows.append(results)
+        self._report.extend(report)
+        if self._rows and (self._rows[-1].stamp_ns[-1] - self._rows[0].stamp_ns[0]
+                           >= self._batch_ns):
+            self._send()
+
+    def _send(self) -> None:
+        """Log the queued rows, their stroke events and alerts, and the complete strokes."""
+        rows, report = Results.concatenate(self._rows), self._report
+        self._rows, self._report = [], StrokeReport()
         if self._log is None:
-            if not len(results):
+            if not len(rows):
                 return
             from ergorow_ros.viz import RerunLogger
 
             self._log = RerunLogger(rrd_path=self.path, **self._sinks)
             self._log.log_static(self._params)
-        self._log.log_results(results)
+        self._log.log_results(rows)
         events = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in report.events]
         events += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
                    for a in report.alerts]
@@ -253,7 +269,8 @@ class _RrdStream:
         self._log.log_strokes(report.summaries)
 
     def close(self) -> Path | None:
-        """Flush and close; the file's path, or None if no rows came."""
+        """Send what is queued, flush and close; the file's path, or None if no rows came."""
+        self._send()
         if self._log is None:
             return None
         self._log.close()
