@@ -11,7 +11,8 @@ Run: ``.venv/bin/python -m bench.bench_process [--strokes 26] [--repeat 3]
    into a temporary directory (never kept); each is processed by a child process
    (``nice -n 10``, the CLI's path: rows not kept) per configuration (``default``:
    :meth:`PipelineConfig.offline`, ``adaptive``: :meth:`PipelineConfig.adaptive_offline`)
-   without and with the .rrd. Reported: the child's peak RSS (``VmHWM``), its CPU
+   without the .rrd, with it, and with it but without Rerun's footer (its chunk manifest,
+   which Rerun keeps in memory to the end). Reported: the child's peak RSS (``VmHWM``), its CPU
    seconds inside ``process_bag`` and the real-time factor, data seconds / those CPU
    seconds. Targets: at least 20x real time on one core; peak RSS within 10 % from the
    shortest to the longest bag.
@@ -41,11 +42,16 @@ RATE_SPM = 26.0
 """Stroke rate of the synthetic bags (the synthesiser's default), strokes per minute."""
 
 
-def child(bag: str, out: str, config: str, rrd: bool) -> None:
+RRD_MODES = {'no': {'rerun': False}, 'yes': {'rerun': True},
+             'no footer': {'rerun': True, 'rrd_footer': False}}
+"""The .rrd variants of the memory series: none, with Rerun's footer, without it."""
+
+
+def child(bag: str, out: str, config: str, rrd: str) -> None:
     """Process one bag as ``ergorow process`` does and print its CPU seconds as JSON."""
     t0 = time.process_time()
-    summary = process_bag(bag, out, config=CONFIGS[config](), rerun=rrd, progress=False,
-                          keep_results=False)
+    summary = process_bag(bag, out, config=CONFIGS[config](), progress=False,
+                          keep_results=False, **RRD_MODES[rrd])
     cpu_s = time.process_time() - t0
     with open('/proc/self/status') as f:
         hwm_kb = next(int(line.split()[1]) for line in f if line.startswith('VmHWM:'))
@@ -53,7 +59,7 @@ def child(bag: str, out: str, config: str, rrd: bool) -> None:
                       'rss_mb': hwm_kb / 1024}))
 
 
-def measure(bag: Path, out: Path, config: str, rrd: bool) -> dict:
+def measure(bag: Path, out: Path, config: str, rrd: str) -> dict:
     """Run :func:`child` under ``nice -n 10``; its peak RSS (MB), CPU seconds and counts.
 
     The peak RSS is the child's ``VmHWM`` (its own address space since the exec), not the
@@ -61,7 +67,7 @@ def measure(bag: Path, out: Path, config: str, rrd: bool) -> dict:
     this (large) parent across the exec into ``ru_maxrss``.
     """
     cmd = ['nice', '-n', '10', sys.executable, '-m', 'bench.bench_process', '--child',
-           str(bag), str(out), config, '1' if rrd else '0']
+           str(bag), str(out), config, rrd]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
     stdout = proc.stdout.read()
     _, status, usage = os.wait4(proc.pid, 0)
@@ -73,27 +79,28 @@ def measure(bag: Path, out: Path, config: str, rrd: bool) -> dict:
     return {**found, 'child_cpu_s': usage.ru_utime + usage.ru_stime}
 
 
-def memory_series(minutes: list[float], configs: list[str], work: Path) -> None:
+def memory_series(minutes: list[float], configs: list[str], rrds: list[str],
+                  work: Path) -> None:
     """Generate the bags one at a time, measure every configuration, print the table."""
     print('| data (min) | configuration | .rrd | peak RSS (MB) | CPU in process_bag (s) '
           '| real time factor | child CPU incl. start-up (s) |')
     print('|---|---|---|---|---|---|---|')
-    rss: dict[tuple[str, bool], list[float]] = {}
+    rss: dict[tuple[str, str], list[float]] = {}
     for m in minutes:
         cfg = SynthConfig(strokes=max(1, round(m * RATE_SPM)), stroke_rate_spm=RATE_SPM,
                           kin_rate_hz=200, handle_rate_hz=1000, seat_rate_hz=1000)
         bag = write_synth_bag(synthesize(cfg), work / f'bag_{m:g}')
         for config in configs:
-            for rrd in (False, True):
+            for rrd in rrds:
                 r = measure(bag, work / 'out', config, rrd)
                 rss.setdefault((config, rrd), []).append(r['rss_mb'])
-                print(f'| {cfg.duration_s / 60:.1f} | {config} | {"yes" if rrd else "no"} '
+                print(f'| {cfg.duration_s / 60:.1f} | {config} | {rrd} '
                       f'| {r["rss_mb"]:.0f} | {r["cpu_s"]:.1f} '
                       f'| {cfg.duration_s / r["cpu_s"]:.1f}x | {r["child_cpu_s"]:.1f} |',
                       flush=True)
         shutil.rmtree(bag)
     for (config, rrd), values in rss.items():
-        print(f'peak RSS {config}, .rrd {"yes" if rrd else "no"}: {min(values):.0f} to '
+        print(f'peak RSS {config}, .rrd {rrd}: {min(values):.0f} to '
               f'{max(values):.0f} MB ({100 * (max(values) / min(values) - 1):.1f} % from '
               f'shortest to longest; target <= 10 %)')
 
@@ -107,12 +114,14 @@ def main(argv: list[str] | None = None) -> None:
                              '(e.g. 1,5,10,30,60; empty: none)')
     parser.add_argument('--configs', default='default,adaptive',
                         help=f'memory series: configurations among {sorted(CONFIGS)}')
+    parser.add_argument('--rrd', default='no,yes,no footer',
+                        help=f'memory series: .rrd variants among {list(RRD_MODES)}')
     parser.add_argument('--child', nargs=4, metavar=('BAG', 'OUT', 'CONFIG', 'RRD'),
                         help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
         bag, out, config, rrd = args.child
-        child(bag, out, config, rrd == '1')
+        child(bag, out, config, rrd)
         return
     repeat = args.repeat
     work = Path(tempfile.mkdtemp(prefix='ergorow-bench-'))
@@ -145,7 +154,7 @@ def main(argv: list[str] | None = None) -> None:
               f'({min(pairs):.0f} to {max(pairs):.0f} % run by run; target <= 50 %)')
         if args.minutes:
             memory_series([float(m) for m in args.minutes.split(',')],
-                          args.configs.split(','), work)
+                          args.configs.split(','), args.rrd.split(','), work)
             print(f'{load()} at end')
     finally:
         shutil.rmtree(work, ignore_errors=True)

@@ -198,6 +198,10 @@ def run_process(argv: Sequence[str]) -> int:
                    help='rate of rower/markers (MarkerArray for Foxglove and RViz) in poses '
                         'per second of sensor time, Hz; 0 = no markers')
     p.add_argument('--no-rerun', action='store_true', help='do not write the .rrd')
+    p.add_argument('--no-rrd-footer', action='store_true',
+                   help="end the .rrd without Rerun's chunk manifest, which Rerun keeps in "
+                        'memory until the end (about 2.6 MB per minute of data); for long '
+                        'sessions (docs/benchmarks.md)')
     p.add_argument('--rerun-spawn', action='store_true',
                    help='also open a Rerun viewer (bound to 127.0.0.1) on the results')
     p.add_argument('--rerun-connect', metavar='URL', default=None,
@@ -209,7 +213,7 @@ def run_process(argv: Sequence[str]) -> int:
     if args.jobs < 1:
         p.error(f'-j/--jobs must be at least 1, got {args.jobs}')
     options = {'config': pipeline_config(args), 'rerun': not args.no_rerun,
-               'marker_rate_hz': args.marker_rate,
+               'marker_rate_hz': args.marker_rate, 'rrd_footer': not args.no_rrd_footer,
                'compression': None if args.compression == 'none' else args.compression}
     if len(args.bag) > 1:
         if args.rerun_spawn or args.rerun_connect:

@@ -9,9 +9,9 @@ a rosbag2 bag holding every input message (raw bytes, recorded log times) and th
 damaged or truncated bag is processed as far as it is intact; what was wrong is listed in
 the summary.
 
-Memory stays flat in the bag's length: messages are read, decoded (in batches per topic,
-:func:`ergorow_ros.msgs.cdr.decode_inputs`), processed and written chunk by chunk, the
-.rrd is streamed to its file as the rows come, and what is kept for the printed summary
+Memory stays flat in the bag's length: messages are read, decoded (in one batch per topic
+and chunk, :mod:`ergorow_ros.msgs.cdr`), processed and written chunk by chunk, the .rrd is
+streamed to its file in batches of 10 s of rows, and what is kept for the printed summary
 (stroke summaries, the mean torque over the cycle) grows with the strokes, not the rows.
 Only ``keep_results=True`` (library callers that want the arrays) keeps every row.
 """
@@ -118,8 +118,9 @@ def _chunks(messages: Iterator[BagMessage]) -> Iterator[list[BagMessage]]:
 class _Feeder:
     """Decodes input messages into an :class:`InputQueue` and feeds it, as the node does.
 
-    Each chunk's messages are decoded per topic in one batch (:func:`cdr.decode_inputs`),
-    with their log times as arrival times.
+    Each chunk's messages are decoded per topic in one batch
+    (:func:`cdr.decode_joint_states`, :func:`cdr.decode_wrenches`), with their log times as
+    arrival times.
     """
 
     def __init__(self, pipeline: Pipeline, namespace: str) -> None:
@@ -158,7 +159,9 @@ class _Feeder:
 
         The batch decoders give, bit for bit, what rclpy's ``deserialize_message`` and the
         field readers of :mod:`~ergorow_ros.msgs.convert` give message by message
-        (``test/test_process.py``); a message that does not decode is a callback error.
+        (``test/test_process.py``); a message that does not decode is a callback error. (A
+        header nanosec >= 1e9, which ``convert`` refuses, is refused by the batch decoders
+        only from branch ``faults`` on, reason ``invalid_stamp``.)
         """
         stream = convert.INPUT_SAMPLES[role][0]
         counters = self.counters[stream]
@@ -230,11 +233,12 @@ class _RrdStream:
     """
 
     def __init__(self, path: Path, params: SegmentParams, recording_id: str | None,
-                 spawn: bool, connect_url: str | None, batch_s: float = 10.0) -> None:
+                 spawn: bool, connect_url: str | None, footer: bool,
+                 batch_s: float = 10.0) -> None:
         self.path = path
         self._params = params
         self._sinks = {'recording_id': recording_id, 'spawn': spawn,
-                       'connect_url': connect_url}
+                       'connect_url': connect_url, 'rrd_footer': footer}
         self._batch_ns = round(batch_s * 1e9)
         self._rows: list[Results] = []
         self._report = StrokeReport()
@@ -390,7 +394,8 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                 rerun: bool = True, progress: bool = True,
                 recording_id: str | None = None, rerun_spawn: bool = False,
                 rerun_connect: str | None = None, marker_rate_hz: float = DEFAULT_RATE_HZ,
-                compression: str | None = 'zstd', keep_results: bool = True) -> ProcessSummary:
+                compression: str | None = 'zstd', keep_results: bool = True,
+                rrd_footer: bool = True) -> ProcessSummary:
     """Process ``bag_path`` into ``out_dir``; see the module docstring.
 
     ``config`` defaults to :meth:`PipelineConfig.offline` (zero lag). With ``rerun`` the
@@ -399,7 +404,9 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     of ``rower/markers`` in poses per second of sensor time (0: no markers);
     ``compression`` the output bag's chunk compression (``'zstd'``, ``'lz4'`` or None).
     ``keep_results`` keeps every row in :attr:`ProcessSummary.results` (memory grows with
-    the bag, about 0.5 kB a row); ``ergorow process`` does not.
+    the bag, about 0.5 kB a row); ``ergorow process`` does not. ``rrd_footer`` ends the
+    .rrd with Rerun's chunk manifest, which Rerun holds in memory until the end
+    (:func:`~ergorow_ros.viz.rerun_sinks.make_sinks`).
 
     Raises
     ------
@@ -425,7 +432,7 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     bar = tqdm(total=reader.message_count, unit='msg', disable=not progress,
                desc=f'ergorow process {name}')
     rrd = (_RrdStream(out_dir / f'{name}.rrd', pipeline.params, recording_id, rerun_spawn,
-                      rerun_connect) if rerun else None)
+                      rerun_connect, rrd_footer) if rerun else None)
     try:
         with writer:
             _run(reader, writer, replaced, feeder, tracker, markers, summary, bar, rrd,

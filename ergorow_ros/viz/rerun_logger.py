@@ -109,6 +109,8 @@ class RerunLogger:
     flush_period_s : float
         Minimum wall time between two flushes of the stream to its sinks (0: flush after
         every send), bounding what a crash loses.
+    rrd_footer : bool
+        End the .rrd with Rerun's chunk manifest (:func:`~.rerun_sinks.make_sinks`).
 
     Notes
     -----
@@ -123,13 +125,13 @@ class RerunLogger:
                  connect_url: str | None = None, serve_port: int | None = None,
                  recording_id: str | None = None, blueprint: rrb.Blueprint | None = None,
                  live_hz: float = 30.0, force_scale_m_per_n: float = 1e-3,
-                 flush_period_s: float = 1.0) -> None:
+                 flush_period_s: float = 1.0, rrd_footer: bool = True) -> None:
         for name, value in (('live_hz', live_hz), ('force_scale_m_per_n', force_scale_m_per_n)):
             if not (math.isfinite(value) and value > 0):
                 raise ParameterError(name, value, 'must be finite and positive')
         if not (math.isfinite(flush_period_s) and flush_period_s >= 0):
             raise ParameterError('flush_period_s', flush_period_s, 'must be finite and >= 0')
-        sinks = make_sinks(rrd_path, spawn, connect_url, serve_port)
+        sinks = make_sinks(rrd_path, spawn, connect_url, serve_port, rrd_footer)
         self.recording_id = str(uuid.uuid4()) if recording_id is None else recording_id
         self._rec = rr.RecordingStream(paths.APPLICATION_ID, recording_id=self.recording_id,
                                        send_properties=False)

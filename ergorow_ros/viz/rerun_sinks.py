@@ -61,13 +61,20 @@ def _check_port(name: str, port: int) -> int:
 
 
 def make_sinks(rrd_path: str | Path | None = None, spawn: bool = False,
-               connect_url: str | None = None, serve_port: int | None = None) -> list[Sink]:
+               connect_url: str | None = None, serve_port: int | None = None,
+               rrd_footer: bool = True) -> list[Sink]:
     """Build the sinks for ``RecordingStream.set_sinks``; any combination, at least one.
 
     Parameters
     ----------
     rrd_path : str or Path, optional
         Write an .rrd file there (overwritten; its directory must exist).
+    rrd_footer : bool
+        End the file with Rerun's footer, a manifest of every chunk for random access.
+        Rerun keeps that manifest in memory until the file closes, so it grows with the
+        recording (about 2.6 MB per minute of ``ergorow process`` data, docs/benchmarks.md);
+        without it the file is still a valid .rrd that the viewer and ``RrdReader.stream``
+        read, and ``rerun rrd optimize`` can add the footer afterwards.
     spawn : bool
         Start a native viewer on ``127.0.0.1:9876`` (:func:`spawn_viewer`) and stream to it.
     connect_url : str, optional
@@ -95,7 +102,7 @@ def make_sinks(rrd_path: str | Path | None = None, spawn: bool = False,
                                  f'must differ from the spawned viewer port {VIEWER_PORT}')
     sinks: list[Sink] = []
     if rrd_path is not None:
-        sinks.append(rr.FileSink(str(rrd_path)))
+        sinks.append(rr.FileSink(str(rrd_path), write_footer=rrd_footer))
     urls = []
     if spawn:
         spawn_viewer(VIEWER_PORT)
