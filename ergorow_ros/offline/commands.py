@@ -191,7 +191,7 @@ def run_process(argv: Sequence[str]) -> int:
     p.add_argument('bag', nargs='+', help='input bag directories or .mcap files')
     p.add_argument('-o', '--output', required=True, metavar='OUTDIR', help='output directory')
     p.add_argument('-j', '--jobs', type=int, default=1, metavar='N',
-                   help='bags processed at a time, one process each (count)')
+                   help='bags processed at a time, one process each (a count, dimensionless)')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
                    help='chunk compression of the output bag')
     p.add_argument('--marker-rate', type=float, default=DEFAULT_RATE_HZ, metavar='HZ',
