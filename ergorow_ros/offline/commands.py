@@ -189,21 +189,22 @@ def stroke_table(strokes: Sequence) -> str:
     return '\n'.join(rows)
 
 
-def cycle_table(results, strokes: Sequence, step_pct: int = 10) -> str:
-    """Paper torques T1..T8 over the stroke cycle: mean over strokes every ``step_pct`` %.
+def cycle_table(cycle_torques: np.ndarray, step_pct: int = 10) -> str:
+    """Paper torques T1..T8 over the stroke cycle every ``step_pct`` %.
 
-    The drive is mapped to 0-40 % of the cycle and the recovery to 40-100 %, as in the
-    paper's figures.
+    ``cycle_torques`` is the (101, 8) mean over the strokes on the cycle axis, 0..100 % in
+    1 % steps (:attr:`~ergorow_ros.offline.process.ProcessSummary.cycle_torques`). The drive
+    is mapped to 0-40 % of the cycle and the recovery to 40-100 %, as in the paper's figures.
     """
-    from ergorow_ros.analytics import phase_profile
+    from ergorow_ros.analytics import phase_grid
     from ergorow_ros.model.dynamics import TORQUE_NAMES
 
-    profile = phase_profile(results.stamp_ns, results.torques, strokes, n_points=101)
+    phase_pct = phase_grid(len(cycle_torques))
     rows = ['cycle %  ' + ' '.join(f'{n:>15s}' for n in TORQUE_NAMES)]
     rows.append('         ' + ' '.join(f'{f"T{k} (N m)":>15s}' for k in range(1, 9)))
     for pct in range(0, 100, step_pct):
-        k = int(np.argmin(np.abs(profile.phase_pct - pct)))
-        rows.append(f'{pct:6d}   ' + ' '.join(f'{v:15.1f}' for v in profile.mean[k]))
+        k = int(np.argmin(np.abs(phase_pct - pct)))
+        rows.append(f'{pct:6d}   ' + ' '.join(f'{v:15.1f}' for v in cycle_torques[k]))
     return '\n'.join(rows)
 
 
@@ -216,7 +217,7 @@ def print_summary(summary, out: TextIO | None = None) -> None:
         print(f'rerun file: {summary.rrd}   (open with: rerun --bind 127.0.0.1 {summary.rrd})',
               file=out)
     print(f'inputs: {sum(summary.inputs.values())} messages on {len(summary.inputs)} topics; '
-          f'outputs: {summary.outputs} messages; {len(summary.results)} kinematic samples '
+          f'outputs: {summary.outputs} messages; {summary.rows} kinematic samples '
           f'in {summary.elapsed_s:.1f} s', file=out)
     for stream, values in d.items():
         rejected = {k.split('.', 1)[1]: v for k, v in values.items()
@@ -235,27 +236,39 @@ def print_summary(summary, out: TextIO | None = None) -> None:
           f'lumbar alerts: {summary.alerts}', file=out)
     if summary.strokes:
         print(stroke_table(summary.strokes), file=out)
+    if summary.cycle_torques is not None:
         print('\npaper torques over the cycle (mean of the complete strokes; drive 0-40 %):',
               file=out)
-        print(cycle_table(summary.results, summary.strokes), file=out)
+        print(cycle_table(summary.cycle_torques), file=out)
 
 
 def run_process(argv: Sequence[str]) -> int:
-    """``ergorow process BAG -o OUTDIR``: run the pipeline over a bag."""
+    """``ergorow process BAG... -o OUTDIR [-j N]``: run the pipeline over one or more bags."""
     from ergorow_ros.msgs.markers import DEFAULT_RATE_HZ
 
     p = argparse.ArgumentParser(prog='ergorow process', formatter_class=HelpFormatter,
                                 description='Run the pipeline over a bag, write its inputs '
                                             'and outputs (rower/markers included) into a new '
-                                            'bag OUTDIR/<name>/ and OUTDIR/<name>.rrd.')
-    p.add_argument('bag', help='input bag directory or .mcap file')
+                                            'bag OUTDIR/<name>/ and OUTDIR/<name>.rrd. With '
+                                            'several bags (a season of sessions), each gets '
+                                            'its own OUTDIR/<name>/ and .rrd, -j of them at '
+                                            'a time in parallel processes; one line per bag, '
+                                            'and the exit status is 0 when every bag was ok, '
+                                            '2 when none was usable, else 1.')
+    p.add_argument('bag', nargs='+', help='input bag directories or .mcap files')
     p.add_argument('-o', '--output', required=True, metavar='OUTDIR', help='output directory')
+    p.add_argument('-j', '--jobs', type=int, default=1, metavar='N',
+                   help='bags processed at a time, one process each (a count, dimensionless)')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
                    help='chunk compression of the output bag')
     p.add_argument('--marker-rate', type=float, default=DEFAULT_RATE_HZ, metavar='HZ',
                    help='rate of rower/markers (MarkerArray for Foxglove and RViz) in poses '
                         'per second of sensor time, Hz; 0 = no markers')
     p.add_argument('--no-rerun', action='store_true', help='do not write the .rrd')
+    p.add_argument('--no-rrd-footer', action='store_true',
+                   help="end the .rrd without Rerun's chunk manifest, which Rerun keeps in "
+                        'memory until the end (about 2.6 MB per minute of data); for long '
+                        'sessions (docs/benchmarks.md)')
     p.add_argument('--rerun-spawn', action='store_true',
                    help='also open a Rerun viewer (bound to 127.0.0.1) on the results')
     p.add_argument('--rerun-connect', metavar='URL', default=None,
@@ -272,8 +285,8 @@ def run_process(argv: Sequence[str]) -> int:
                         'and input parameters apply')
     add_pipeline_options(p)
     args = p.parse_args(argv)
-    from ergorow_ros.offline.process import process_bag, summary_problems
-
+    if args.jobs < 1:
+        p.error(f'-j/--jobs must be at least 1, got {args.jobs}')
     params = None
     if args.online:
         given = explicit_options(argv, add_pipeline_options)
@@ -285,11 +298,26 @@ def run_process(argv: Sequence[str]) -> int:
         p.error('--params-file needs --online')
     else:
         config = pipeline_config(args)
-    summary = process_bag(args.bag, args.output, config=config, params=params,
-                          rerun=not args.no_rerun, progress=not args.quiet,
+    options = {'config': config, 'params': params, 'rerun': not args.no_rerun,
+               'marker_rate_hz': args.marker_rate, 'rrd_footer': not args.no_rrd_footer,
+               'compression': None if args.compression == 'none' else args.compression}
+    if len(args.bag) > 1:
+        if args.rerun_spawn or args.rerun_connect:
+            p.error('--rerun-spawn and --rerun-connect take one bag')
+        from ergorow_ros.offline.batch import exit_status, process_many
+
+        done = process_many(args.bag, args.output, args.jobs, options, progress=not args.quiet)
+        status = exit_status(d.outcome for d in done)
+        counts = {name: sum(d.outcome.name == name for d in done)
+                  for name in ('OK', 'PARTIAL', 'UNUSABLE')}
+        print(f'{len(done)} bags: {counts["OK"]} ok, {counts["PARTIAL"]} partial, '
+              f'{counts["UNUSABLE"]} unusable; exit status {status}')
+        return status
+    from ergorow_ros.offline.process import process_bag, summary_problems
+
+    summary = process_bag(args.bag[0], args.output, progress=not args.quiet,
                           rerun_spawn=args.rerun_spawn, rerun_connect=args.rerun_connect,
-                          marker_rate_hz=args.marker_rate,
-                          compression=None if args.compression == 'none' else args.compression)
+                          keep_results=False, **options)
     print_summary(summary)
     return warn('process', summary_problems(summary))
 
@@ -400,7 +428,7 @@ def run_demo(argv: Sequence[str]) -> int:
         shutil.rmtree(out)
     print(f'ergorow demo: processing {args.bag} (paper scenario, synthetic sensors with '
           'noise) through the live pipeline, offline\n')
-    summary = process_bag(args.bag, out, progress=not args.quiet)
+    summary = process_bag(args.bag, out, progress=not args.quiet, keep_results=False)
     print_summary(summary)
     print(f'\nNext: open the timeline with  .venv/bin/rerun --bind 127.0.0.1 {summary.rrd}\n'
           f'      inspect the bag with    .venv/bin/ergorow info {summary.bag}')

@@ -8,6 +8,12 @@ a rosbag2 bag holding every input message (raw bytes, recorded log times) and th
 ``marker_rate_hz``), zstd-compressed by default, plus ``OUTDIR/<name>.rrd`` for Rerun. A
 damaged or truncated bag is processed as far as it is intact; what was wrong is listed in
 the summary.
+
+Memory stays flat in the bag's length: messages are read, decoded (in one batch per topic
+and chunk, :mod:`ergorow_ros.msgs.cdr`), processed and written chunk by chunk, the .rrd is
+streamed to its file in batches of 10 s of rows, and what is kept for the printed summary
+(stroke summaries, the mean torque over the cycle) grows with the strokes, not the rows.
+Only ``keep_results=True`` (library callers that want the arrays) keeps every row.
 """
 
 from __future__ import annotations
@@ -21,11 +27,11 @@ import time
 import numpy as np
 from tqdm import tqdm
 
-from ergorow_ros.analytics import StrokeSummary
+from ergorow_ros.analytics import StrokeSummary, phase_normalise
 from ergorow_ros.bag import BagMessage, BagReader, BagWriter
 from ergorow_ros.errors import BagError, OutputError, ParameterError
 from ergorow_ros.model.params import SegmentParams
-from ergorow_ros.msgs import convert
+from ergorow_ros.msgs import cdr, convert
 from ergorow_ros.msgs.markers import DEFAULT_RATE_HZ, MarkerEncoder
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
 from ergorow_ros.msgs.recording import open_recording
@@ -40,12 +46,17 @@ from ergorow_ros.topics import (
     JOINT_STATES,
     MARKER_ARRAY_TYPE,
     MARKERS,
+    STRETCHER_WRENCH,
     STROKES,
     WRENCH_STAMPED_TYPE,
 )
 
 CHUNK_NS = 500_000_000
 """Inputs are pushed to the pipeline in chunks of this much log time."""
+CYCLE_POINTS = 101
+"""Points of the cycle axis (0..100 %) of :attr:`ProcessSummary.cycle_torques`."""
+_CYCLE_MARGIN_NS = 1_000_000_000
+"""Rows kept before the end of the last complete stroke (the next one's catch), ns."""
 
 
 @dataclass
@@ -58,6 +69,15 @@ class ProcessSummary:
     inputs: dict[str, int] = field(default_factory=dict)
     outputs: int = 0
     results: Results = field(default_factory=Results.empty)
+    """Every row, with ``keep_results=True`` only (else empty; see :attr:`rows`)."""
+    rows: int = 0
+    """Kinematic samples (rows) the pipeline produced."""
+    torque_rows: int = 0
+    """Rows with at least one finite paper torque."""
+    cycle_torques: np.ndarray | None = None
+    """(CYCLE_POINTS, 8) paper torques T1..T8 (N m) on the cycle axis (drive 0-40 %),
+    mean over the complete strokes (:func:`~ergorow_ros.analytics.phase_profile`); None
+    without a complete stroke."""
     strokes: list[StrokeSummary] = field(default_factory=list)
     partial_strokes: int = 0
     alerts: int = 0
@@ -163,11 +183,10 @@ def summary_problems(summary: ProcessSummary) -> list[str]:
     if missing:
         problems.append(f"no accepted {' or '.join(missing)} forces: the torques that need "
                         'them are NaN')
-    res = summary.results
-    if not len(res):
+    if not summary.rows:
         problems.append('no result rows')
-    elif not np.isfinite(res.torques).any():
-        problems.append(f'all {len(res)} result rows have NaN torques')
+    elif not summary.torque_rows:
+        problems.append(f'all {summary.rows} result rows have NaN torques')
     return problems
 
 
@@ -187,7 +206,12 @@ def _chunks(messages: Iterator[BagMessage]) -> Iterator[list[BagMessage]]:
 
 
 class _Feeder:
-    """Decodes input messages into an :class:`InputQueue` and feeds it, as the node does."""
+    """Decodes input messages into an :class:`InputQueue` and feeds it, as the node does.
+
+    Each chunk's messages are decoded per topic in one batch
+    (:func:`cdr.decode_joint_states`, :func:`cdr.decode_wrenches`), with their log times as
+    arrival times.
+    """
 
     def __init__(self, pipeline: Pipeline, namespace: str) -> None:
         self.pipeline = pipeline
@@ -203,21 +227,159 @@ class _Feeder:
 
     def feed(self, chunk: list[BagMessage]) -> None:
         """Decode the input messages of ``chunk`` and push them to the pipeline."""
+        taken: dict[str, tuple[list[bytes], list[int]]] = {}
         for msg in chunk:
             role = self.topics.get(msg.topic)
             if role is None:
                 continue
-            stream, fields = convert.INPUT_SAMPLES[role]
-            self.counters[stream].count(None)
-            try:
-                sample = fields(convert.decode(msg.data, msg.msgtype))
-            except Exception as err:
-                self.counters[stream].error(err)
+            if msg.msgtype != convert.INPUT_TOPICS[role]:
+                self.counters[convert.INPUT_SAMPLES[role][0]].count(None)
+                self.counters[convert.INPUT_SAMPLES[role][0]].error(
+                    f'TypeError: {msg.topic} is {msg.msgtype}, not {convert.INPUT_TOPICS[role]}')
                 continue
-            self.queue.add(stream, sample, msg.log_time_ns)  # log time = when it arrived
-            if role == JOINT_STATES:
-                self.clock_offset_ns = msg.log_time_ns - sample[0]
+            datas, log_ns = taken.setdefault(role, ([], []))
+            datas.append(msg.data)
+            log_ns.append(msg.log_time_ns)
+        for role, (datas, log_ns) in taken.items():
+            self._queue(role, datas, np.asarray(log_ns, dtype=np.int64))
         self.queue.feed(self.pipeline, self.counters)
+
+    def _queue(self, role: str, datas: list[bytes], log_ns: np.ndarray) -> None:
+        """Count and decode one topic's messages; queue them, arriving at their log times.
+
+        The batch decoders give, bit for bit, what rclpy's ``deserialize_message`` and the
+        field readers of :mod:`~ergorow_ros.msgs.convert` give message by message
+        (``test/test_process.py``); a message that does not decode is a callback error. (A
+        header nanosec >= 1e9, which ``convert`` refuses, is refused by the batch decoders
+        only from branch ``faults`` on, reason ``invalid_stamp``.)
+        """
+        stream = convert.INPUT_SAMPLES[role][0]
+        counters = self.counters[stream]
+        counters.count_many([None] * len(datas))
+        if role == JOINT_STATES:
+            decoded = cdr.decode_joint_states(datas)
+            labels, values = decoded.names, decoded.position
+        else:
+            decoded = cdr.decode_wrenches(datas)
+            labels, values = decoded.frame_id, decoded.wrench
+            if role != STRETCHER_WRENCH:
+                values = values[:, :3]
+        stamps = decoded.stamp_ns
+        if decoded.errors:
+            for _, reason in decoded.errors:
+                counters.error(reason)
+            keep = np.flatnonzero(decoded.ok)
+            stamps, log_ns = stamps[keep], log_ns[keep]
+            labels = [labels[k] for k in keep]
+            values = [values[k] for k in keep] if isinstance(values, list) else values[keep]
+        self.queue.add_batch(stream, stamps, labels, values, log_ns)
+        if role == JOINT_STATES and len(stamps):
+            self.clock_offset_ns = int(log_ns[-1] - stamps[-1])
+
+
+class _CycleMean:
+    """The mean of the paper torques over the complete strokes on the cycle axis, online.
+
+    Keeps the rows since the last complete stroke's end (at most ``history_s``) and adds
+    each stroke's curve (:func:`phase_normalise`) to a sum as its summary comes.
+    """
+
+    def __init__(self, history_s: float = 60.0) -> None:
+        self._stamp = np.zeros(0, dtype=np.int64)
+        self._torques = np.zeros((0, 8))
+        self._history_ns = round(history_s * 1e9)
+        self.sum = np.zeros((CYCLE_POINTS, 8))
+        self.count = 0
+
+    def push(self, results: Results, summaries: list[StrokeSummary]) -> None:
+        """Add the rows of ``results``, then the curves of the strokes just completed."""
+        stamp = np.concatenate([self._stamp, results.stamp_ns])
+        torques = np.concatenate([self._torques, results.torques])
+        back = np.flatnonzero(np.diff(stamp) <= 0)  # a new clock epoch starts over
+        start = int(back[-1]) + 1 if back.size else 0
+        stamp, torques = stamp[start:], torques[start:]
+        for s in summaries:
+            if len(stamp) > 1 and stamp[0] <= s.catch_ns and s.end_ns <= stamp[-1]:
+                self.sum += phase_normalise(stamp, torques, s, CYCLE_POINTS)
+                self.count += 1
+        if len(stamp):
+            keep = stamp >= max([int(stamp[-1]) - self._history_ns,
+                                 *(s.end_ns - _CYCLE_MARGIN_NS for s in summaries)])
+            stamp, torques = stamp[keep], torques[keep]
+        self._stamp, self._torques = stamp, torques
+
+    @property
+    def mean(self) -> np.ndarray | None:
+        """(CYCLE_POINTS, 8) mean curve, or None before the first complete stroke."""
+        return self.sum / self.count if self.count else None
+
+
+class _RrdStream:
+    """The .rrd, written as the rows come (:class:`~ergorow_ros.viz.RerunLogger`).
+
+    Rows, events and strokes are sent in batches of at least ``batch_s`` of rows (Rerun's
+    cost is mostly per send), so at most that much is held; opened at the first rows, so a
+    run without rows writes no file.
+    """
+
+    def __init__(self, path: Path, params: SegmentParams, recording_id: str | None,
+                 spawn: bool, connect_url: str | None, footer: bool,
+                 batch_s: float = 10.0) -> None:
+        self.path = path
+        self._params = params
+        self._sinks = {'recording_id': recording_id, 'spawn': spawn,
+                       'connect_url': connect_url, 'rrd_footer': footer}
+        self._batch_ns = round(batch_s * 1e9)
+        self._rows: list[Results] = []
+        self._windows: list[Mapping[str, np.ndarray]] = []
+        self._report = StrokeReport()
+        self._log = None
+
+    def push(self, results: Results, report: StrokeReport,
+             windows: Mapping[str, np.ndarray]) -> None:
+        """Queue one chunk's rows, windows and tracker report; send once a batch is full.
+
+        ``windows``: the estimator's, per channel, one per row (empty for a fixed filter).
+        """
+        if len(results):
+            self._rows.append(results)
+            if windows:
+                self._windows.append(windows)
+        self._report.extend(report)
+        if self._rows and (self._rows[-1].stamp_ns[-1] - self._rows[0].stamp_ns[0]
+                           >= self._batch_ns):
+            self._send()
+
+    def _send(self) -> None:
+        """Log the queued rows, their stroke events and alerts, and the complete strokes."""
+        rows, report = Results.concatenate(self._rows), self._report
+        parts, self._windows = self._windows, []
+        windows = {name: np.concatenate([w[name] for w in parts]) for name in parts[0]} \
+            if parts else {}
+        self._rows, self._report = [], StrokeReport()
+        if self._log is None:
+            if not len(rows):
+                return
+            from ergorow_ros.viz import RerunLogger
+
+            self._log = RerunLogger(rrd_path=self.path, **self._sinks)
+            self._log.log_static(self._params)
+        self._log.log_results(rows)
+        self._log.log_bandwidths(rows.stamp_ns, windows)
+        events = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in report.events]
+        events += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
+                   for a in report.alerts]
+        if events:
+            self._log.log_events(events)
+        self._log.log_strokes(report.summaries)
+
+    def close(self) -> Path | None:
+        """Send what is queued, flush and close; the file's path, or None if no rows came."""
+        self._send()
+        if self._log is None:
+            return None
+        self._log.close()
+        return self.path
 
 
 def _diagnostics_message(stamp_ns: int, pipeline: Pipeline, feeder: _Feeder) -> bytes:
@@ -244,14 +406,20 @@ class _Bandwidths:
     stamp on the bag's log clock.
     """
 
-    def __init__(self, pipeline: Pipeline, writer: BagWriter) -> None:
+    def __init__(self, pipeline: Pipeline, writer: BagWriter, keep: bool) -> None:
         self.pipeline = pipeline
         self.writer = writer
+        self.keep = keep
         self.windows: list[dict] = []
 
-    def record(self, results: Results, log_offset_ns: int) -> int:
-        """Keep the windows of ``results``; write the updates since the last call."""
-        self.windows.append(bw.windows_now(self.pipeline, results.stamp_ns))
+    def record(self, results: Results, log_offset_ns: int) -> tuple[int, dict]:
+        """Write the updates since the last call; the messages written, ``results``' windows.
+
+        The windows (per channel, one per row) are kept with ``keep``.
+        """
+        windows = bw.windows_now(self.pipeline, results.stamp_ns)
+        if self.keep:
+            self.windows.append(windows)
         count = 0
         for updates in bw.group_updates(self.pipeline.pop_bandwidth_updates()):
             stamp = int(updates[0].stamp_ns)
@@ -259,7 +427,7 @@ class _Bandwidths:
                 stamp, [bw.update_status(updates, 'ergorow process: estimator')])
             self.writer.write(DIAGNOSTICS, convert.encode(msg), stamp + log_offset_ns)
             count += 1
-        return count
+        return count, windows
 
     def joined(self) -> dict:
         """Per channel, the windows of every row recorded, in order."""
@@ -273,17 +441,17 @@ class _Bandwidths:
 def _write_outputs(writer: BagWriter, namespace: str, results: Results, report: StrokeReport,
                    log_offset_ns: int, lag_ns: int, markers: MarkerEncoder | None) -> int:
     """Write one chunk's outputs, logged when the node would have published them."""
-    count = 0
-    for topic, stamp, data in encode_results(results):
-        writer.write(f'{namespace}/{topic}', data, stamp + lag_ns + log_offset_ns)
-        count += 1
-    for stamp, data in markers.encode(results) if markers is not None else ():
-        writer.write(f'{namespace}/{MARKERS}', data, stamp + lag_ns + log_offset_ns)
-        count += 1
-    for stamp, data in report_messages(report):
-        writer.write(f'{namespace}/{STROKES}', data, stamp + log_offset_ns)
-        count += 1
-    return count
+    batch = []
+    shift = lag_ns + log_offset_ns
+    batch += [(f'{namespace}/{topic}', data, stamp + shift)
+              for topic, stamp, data in encode_results(results)]
+    if markers is not None:
+        batch += [(f'{namespace}/{MARKERS}', data, stamp + shift)
+                  for stamp, data in markers.encode(results)]
+    batch += [(f'{namespace}/{STROKES}', data, stamp + log_offset_ns)
+              for stamp, data in report_messages(report)]
+    writer.write_batch(batch)
+    return len(batch)
 
 
 def _open_output(reader: BagReader, path: Path, namespace: str,
@@ -312,31 +480,43 @@ def _open_output(reader: BagReader, path: Path, namespace: str,
 def _copy_inputs(writer: BagWriter, chunk: list[BagMessage], replaced: set[str],
                  summary: ProcessSummary) -> None:
     """Copy ``chunk`` into the output bag (raw bytes, recorded log times) but ``replaced``."""
-    for msg in chunk:
-        if msg.topic in replaced:
-            summary.replaced += 1
-            continue
-        writer.write(msg.topic, msg.data, msg.log_time_ns)
-        summary.inputs[msg.topic] = summary.inputs.get(msg.topic, 0) + 1
+    kept = [(msg.topic, msg.data, msg.log_time_ns) for msg in chunk
+            if msg.topic not in replaced]
+    summary.replaced += len(chunk) - len(kept)
+    writer.write_batch(kept)
+    for topic, _, _ in kept:
+        summary.inputs[topic] = summary.inputs.get(topic, 0) + 1
 
 
 def _run(reader: BagReader, writer: BagWriter, replaced: set[str], feeder: _Feeder,
          tracker: StrokeTracker, markers: MarkerEncoder | None, summary: ProcessSummary,
-         bar: tqdm) -> Results:
-    """Copy, feed and track every message chunk by chunk, write what comes out; the results.
+         bar: tqdm, rrd: _RrdStream | None, keep_results: bool) -> None:
+    """Copy, feed and track every message chunk by chunk, write and log what comes out.
 
     The run's counters go in last, as one ``/diagnostics`` message.
     """
     pipeline = feeder.pipeline
     lag_ns = pipeline.config.filt.lag_ns  # the windows' look-ahead (not the adaptive wait)
     parts: list[Results] = []
-    bandwidths = _Bandwidths(pipeline, writer)
+    bandwidths = _Bandwidths(pipeline, writer, keep_results)
+    cycle = _CycleMean()
+    last = None
 
     def write(results: Results, report: StrokeReport) -> None:
-        parts.append(results)
+        nonlocal last
         summary.outputs += _write_outputs(writer, summary.namespace, results, report,
                                           feeder.clock_offset_ns, lag_ns, markers)
-        summary.outputs += bandwidths.record(results, feeder.clock_offset_ns)
+        count, windows = bandwidths.record(results, feeder.clock_offset_ns)
+        summary.outputs += count
+        summary.rows += len(results)
+        summary.torque_rows += int(np.isfinite(results.torques).any(axis=1).sum())
+        if len(results):
+            last = int(results.stamp_ns[-1])
+        cycle.push(results, report.summaries)
+        if rrd is not None:
+            rrd.push(results, report, windows)
+        if keep_results:
+            parts.append(results)
 
     for chunk in _chunks(reader.messages()):
         _copy_inputs(writer, chunk, replaced, summary)
@@ -347,15 +527,14 @@ def _run(reader: BagReader, writer: BagWriter, replaced: set[str], feeder: _Feed
     res = pipeline.flush()
     write(res, tracker.push(res))
     write(Results.empty(), tracker.close())
-    results = Results.concatenate(parts)
+    summary.results = Results.concatenate(parts)
+    summary.cycle_torques = cycle.mean
     summary.windows = bandwidths.joined()
-    if len(results):
-        last = int(results.stamp_ns[-1])
+    if last is not None:
         writer.write(DIAGNOSTICS, _diagnostics_message(last, pipeline, feeder),
                      last + lag_ns + feeder.clock_offset_ns)
         summary.outputs += 1
     writer.update_custom_data(bw.bag_metadata(pipeline))
-    return results
 
 
 def process_bag(bag_path: str | Path, out_dir: str | Path, *,
@@ -363,7 +542,8 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                 rerun: bool = True, progress: bool = True,
                 recording_id: str | None = None, rerun_spawn: bool = False,
                 rerun_connect: str | None = None, marker_rate_hz: float = DEFAULT_RATE_HZ,
-                compression: str | None = 'zstd') -> ProcessSummary:
+                compression: str | None = 'zstd', keep_results: bool = True,
+                rrd_footer: bool = True) -> ProcessSummary:
     """Process ``bag_path`` into ``out_dir``; see the module docstring.
 
     ``config`` defaults to :meth:`PipelineConfig.adaptive_offline` (the adaptive estimator
@@ -376,6 +556,10 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     ``rerun+http://`` URL) also streams to a running one. ``marker_rate_hz`` is the rate
     of ``rower/markers`` in poses per second of sensor time (0: no markers);
     ``compression`` the output bag's chunk compression (``'zstd'``, ``'lz4'`` or None).
+    ``keep_results`` keeps every row in :attr:`ProcessSummary.results` (memory grows with
+    the bag, about 0.5 kB a row); ``ergorow process`` does not. ``rrd_footer`` ends the
+    .rrd with Rerun's chunk manifest, which Rerun holds in memory until the end
+    (:func:`~ergorow_ros.viz.rerun_sinks.make_sinks`).
 
     A wrench topic of another type than WrenchStamped is neither fed (its force is missing)
     nor copied, and is listed in ``problems``.
@@ -412,10 +596,16 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
                                  for t in wrong_types)])
     bar = tqdm(total=reader.message_count, unit='msg', disable=not progress,
                desc=f'ergorow process {name}')
-    with writer:
-        summary.results = _run(reader, writer, replaced, feeder, tracker, markers, summary,
-                               bar)
-    bar.close()
+    rrd = (_RrdStream(out_dir / f'{name}.rrd', pipeline.params, recording_id, rerun_spawn,
+                      rerun_connect, rrd_footer) if rerun else None)
+    try:
+        with writer:
+            _run(reader, writer, replaced, feeder, tracker, markers, summary, bar, rrd,
+                 keep_results)
+    finally:
+        bar.close()
+        if rrd is not None:
+            summary.rrd = rrd.close()
     summary.replaced -= sum(reader.topics[t].message_count for t in wrong_types)
     summary.strokes = tracker.summaries
     summary.partial_strokes = len(tracker.partials)
@@ -424,28 +614,5 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     summary.decode_errors = feeder.decode_errors
     summary.estimator = bw.estimator_settings(pipeline.config.filt)
     summary.bandwidths = bw.channel_states(pipeline)
-    if rerun and len(summary.results):
-        summary.rrd = _write_rrd(out_dir / f'{name}.rrd', summary.results, pipeline.params,
-                                 tracker, recording_id, rerun_spawn, rerun_connect,
-                                 summary.windows)
     summary.elapsed_s = time.perf_counter() - started
     return summary
-
-
-def _write_rrd(path: Path, results: Results, params: SegmentParams, tracker: StrokeTracker,
-               recording_id: str | None, spawn: bool, connect_url: str | None,
-               windows: Mapping) -> Path:
-    from ergorow_ros.viz import RerunLogger
-
-    with RerunLogger(rrd_path=path, recording_id=recording_id, spawn=spawn,
-                     connect_url=connect_url) as log:
-        log.log_static(params)
-        log.log_results(results)
-        log.log_bandwidths(results.stamp_ns, windows)
-        events = [(e.stamp_ns, f'{e.kind} {e.stroke_index}') for e in tracker.events]
-        events += [(a.stamp_ns, f'lumbar alert {a.kind} ({a.peak_nm:.0f} N m)')
-                   for a in tracker.alerts]
-        if events:
-            log.log_events(sorted(events))
-        log.log_strokes(tracker.summaries)
-    return path
