@@ -86,7 +86,7 @@ class CrewNode(Node):
         self._output = self.resolve_topic_name(CREW_STROKES)
         self.writer: BagWriter | None = None
         self.view: CrewView | None = None
-        try:
+        try:  # a signal during start-up must not leave the bag unclosed
             if record_path:
                 self.writer = open_crew_recording(run_path(record_path), self._topics.values(),
                                                   self._output)
@@ -95,21 +95,21 @@ class CrewNode(Node):
                         'spawn': {'spawn': True}, 'connect': {'connect_url': rerun_url},
                         'serve': {'serve_port': rerun_port}}[rerun_mode]
                 self.view = CrewView(self.matcher.rowers, **sink)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+            self._publisher = self.create_publisher(DiagnosticArray, CREW_STROKES, qos)
+            self.subscriptions_by_rower = {
+                r: self.create_subscription(DiagnosticArray, strokes_topic(r),
+                                            functools.partial(self.on_strokes, r), qos, raw=True)
+                for r in self.matcher.rowers}
+            self.get_logger().info(
+                f'crew {", ".join(self._topics.values())} -> {self._output}, reference '
+                f'{self.matcher.seat or "mean"}, recording '
+                f'{self.writer.path if self.writer else "off"}, rerun {rerun_mode}')
         except BaseException:
             self._close_sinks()
             raise
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-        self._publisher = self.create_publisher(DiagnosticArray, CREW_STROKES, qos)
-        self.subscriptions_by_rower = {
-            r: self.create_subscription(DiagnosticArray, strokes_topic(r),
-                                        functools.partial(self.on_strokes, r), qos, raw=True)
-            for r in self.matcher.rowers}
-        self.get_logger().info(
-            f'crew {", ".join(self._topics.values())} -> {self._output}, reference '
-            f'{self.matcher.seat or "mean"}, recording '
-            f'{self.writer.path if self.writer else "off"}, rerun {rerun_mode}')
 
     def on_strokes(self, rower: str, data: bytes, info: dict) -> None:
         """One ``strokes`` message of ``rower``: record it, match it, publish what completes."""

@@ -175,12 +175,16 @@ class ErgorowNode(Node):
         self._last_diagnostics_s = time.monotonic()
         self._step_s = [0.0, 0.0, 0]  # total and longest step time in the period, steps
         self.writer = open_node_recording(s, self.resolve_topic_name, self.get_namespace())
-        try:
+        self.rerun = None
+        try:  # a signal or an error during start-up must not leave the bag unclosed
             self.rerun = open_rerun(s, self.pipeline.params, self.get_namespace())
+            self._create_endpoints(s, step_timer)
         except BaseException:
-            if self.writer is not None:
-                self.writer.close()
+            self._close_sinks()
             raise
+
+    def _create_endpoints(self, s: NodeSettings, step_timer: bool) -> None:
+        """Publishers, subscriptions and timers of :meth:`__init__` (after the sinks)."""
         out_qos = QoSProfile(depth=s.output_depth, reliability=ReliabilityPolicy.RELIABLE)
         self._output_publishers = {
             topic: self.create_publisher(msgtype, topic, out_qos, event_callbacks=NO_EVENTS)
@@ -474,13 +478,17 @@ class ErgorowNode(Node):
             self.get_logger().info('shutting down: ' + self.shutdown_summary())
         except Exception:  # the logger of a context already shut down: print nothing
             pass
+        if self.writer is not None and not self.writer.closed:
+            self.writer.update_custom_data(bag_metadata(self.pipeline))
+        self._close_sinks()
+        super().destroy_node()
+
+    def _close_sinks(self) -> None:
+        """Close the bag (summary, metadata.yaml) and the Rerun sink."""
         if self.writer is not None:
-            if not self.writer.closed:
-                self.writer.update_custom_data(bag_metadata(self.pipeline))
             self.writer.close()
         if self.rerun is not None:
             self.rerun.close()
-        super().destroy_node()
 
 
 def stroke_line(s: StrokeSummary) -> str:
