@@ -25,7 +25,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         (os.path.join('share', package_name, 'config'),
-         sorted(glob('config/*.yaml') + glob('config/*.json'))),
+         sorted(glob('config/*.yaml') + glob('config/*.json') + glob('config/*.xml'))),
     ] + tree_data_files('bags'),
     install_requires=['setuptools'],
     zip_safe=True,

@@ -720,10 +720,16 @@ def test_one_process_hosts_two_ergometers_fed_from_other_processes(domain, tmp_p
     got = {ns: [] for ns in ('erg1', 'erg2')}
     subs = [node.create_subscription(JointState, f'/{ns}/joint_torques', got[ns].append,
                                      RELIABLE_QOS) for ns in got]
+    # a node publishes its first rows as soon as inputs come; that it has matched this
+    # listener (not only the listener it) shows once its reliable /diagnostics arrive here
+    # (endpoints of one participant are announced together)
+    diagnosed = set()
+    node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: diagnosed.update(
+        s.name.split(':')[0] for s in m.status), RELIABLE_QOS)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    spin_until(ex, lambda: all(s.get_publisher_count() == 1 for s in subs), 'nodes up',
-               procs=procs)
+    spin_until(ex, lambda: all(s.get_publisher_count() == 1 for s in subs)
+               and {f'/{ns}/ergorow' for ns in got} <= diagnosed, 'nodes up', procs=procs)
     for ns in got:
         remaps = [a for t in ('joint_states', 'handle/wrench', 'seat/wrench')
                   for a in ('--remap', f'/{t}:=/{ns}/{t}')]

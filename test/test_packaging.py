@@ -36,8 +36,8 @@ def test_setup_install_layout_matches_a_jazzy_workspace(tmp_path):
     share = prefix / 'share'
     assert (share / 'ament_index' / 'resource_index' / 'packages' / 'ergorow_ros').exists()
     assert (share / 'ergorow_ros' / 'package.xml').exists()
-    configs = {p.name for p in (share / 'ergorow_ros' / 'config').glob('*.yaml')}
-    assert {p.name for p in (ROOT / 'config').glob('*.yaml')} == configs
+    configs = {p.name for p in (share / 'ergorow_ros' / 'config').iterdir()}
+    assert {p.name for p in (ROOT / 'config').iterdir()} == configs  # the DDS profile too
     bags = share / 'ergorow_ros' / 'bags' / 'scenario_a'
     assert (bags / 'metadata.yaml').exists() and list(bags.glob('*.mcap'))
     # ros2 run looks for executables in lib/<package>
