@@ -27,6 +27,7 @@ The results equal the general routine's to rounding (``test/test_newton_euler.py
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -77,27 +78,14 @@ def loads_rows(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: np.ndarr
         Entries that are zero by the symmetry (the sagittal joints' x forces, y and z
         moments, ...) are not written.
     """
-    m1, m2, m3, m4, m5, m6 = p.m
-    r1, r2, r3, r4, r5, r6 = p.r
-    l1, l2, l3, l4, l5, l6 = p.l
-    I1, I2, I3, I4, I5, I6, I7, I8 = p.inertia
-    g = p.g
+    m5, m6 = p.m[4:]
+    r5, r6 = p.r[4:]
+    l5, l6 = p.l[4:]
+    I5, I6, I7, I8 = p.inertia[4:]
     s, c = kernel.sin_cos(q)
-    qd2 = qd[:4] * qd[:4]
-    ey = -(s[:4] * qdd[:4] + c[:4] * qd2)        # acceleration of u_k = (0, c_k, s_k)
-    ez = c[:4] * qdd[:4] - s[:4] * qd2
-    cy, cz = c[:4], s[:4]                        # u_k itself
     moments, forces, points, relative = out
-    # sagittal points and accelerations (y, z), the open chain of open_chain.py
-    points[1, 1], points[1, 2] = knee = (l1 * cy[0], l1 * cz[0])
-    points[2, 1], points[2, 2] = hip = (knee[0] - l2 * cy[1], knee[1] - l2 * cz[1])
-    points[3, 1], points[3, 2] = lumbar = (hip[0] + l3 * cy[2], hip[1] + l3 * cz[2])
-    shoulder = (lumbar[0] + l4 * cy[3], lumbar[1] + l4 * cz[3])
-    points[4, 1], points[4, 2] = points[6, 1], points[6, 2] = shoulder
-    a_knee = (l1 * ey[0], l1 * ez[0])
-    a_hip = (a_knee[0] - l2 * ey[1], a_knee[1] - l2 * ez[1])
-    a_lumbar = (a_hip[0] + l3 * ey[2], a_hip[1] + l3 * ez[2])
-    a_sy, a_sz = a_lumbar[0] + l4 * ey[3], a_lumbar[1] + l4 * ez[3] + g  # shoulder, + g
+    chain = _sagittal_chain(s, c, qd, qdd, p, points)
+    shoulder, (a_sy, a_sz) = chain.shoulder, chain.a_shoulder
     # the right arm: upper arm (q5, q6), forearm (q7, q8)
     u5, acc5, w5, n5 = _segment(s[4], c[4], s[5], c[5], qd[4], qd[5], qdd[4], qdd[5], I5, I6)
     u6, acc6, w6, n6 = _segment(s[6], c[6], s[7], c[7], qd[6], qd[7], qdd[6], qdd[7], I7, I8)
@@ -129,23 +117,8 @@ def loads_rows(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: np.ndarr
     points[7, 0] = -elbow[0]
     points[7, 1:] = elbow[1:]
     # trunk, pelvis, thigh, shank: planar, carrying both arms (0, 2 Fy, 2 Fz), (2 Mx, 0, 0)
-    Fy, Fz, Mx = 2.0 * F_sh[1], 2.0 * F_sh[2], 2.0 * M_sh[0]
-    for mass, inertia, k, com, child, point_acc in (
-            (m4, I4, 3, r4, l4, a_lumbar), (m3, I3, 2, r3, l3, a_hip),
-            (m2, I2, 1, -r2, -l2, a_knee), (m1, I1, 0, r1, l1, None)):
-        if point_acc is None:
-            fy, fz = (mass * com) * ey[k], (mass * com) * ez[k] + mass * g
-        else:
-            fy = mass * (point_acc[0] + com * ey[k])
-            fz = mass * (point_acc[1] + com * ez[k] + g)
-        Mx = (inertia * qdd[k] + com * (cy[k] * fz - cz[k] * fy) + Mx
-              + child * (cy[k] * Fz - cz[k] * Fy))
-        Fy = fy + Fy
-        Fz = fz + Fz
-        if k == 2:
-            Fz = Fz - seat_fz
-        moments[k, 0] = Mx
-        forces[k, 1], forces[k, 2] = Fy, Fz
+    _trunk_and_legs(chain, 2.0 * F_sh[1], 2.0 * F_sh[2], 2.0 * M_sh[0], qdd, seat_fz, p,
+                    moments, forces)
     relative[0, 0] = qd[0]
     relative[1:4, 0] = qd[1:4] - qd[0:3]
     relative[4, 0] = relative[6, 0] = w5[0] - qd[3]
@@ -172,26 +145,14 @@ def loads_rows_planar(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: n
     sagittal arms of the 2D model and of the flare-0 reconstruction, at a third of the
     arithmetic of the arms.
     """
-    m1, m2, m3, m4, m5, m6 = p.m
-    r1, r2, r3, r4, r5, r6 = p.r
-    l1, l2, l3, l4, l5, l6 = p.l
-    I1, I2, I3, I4, I5, _, I7, _ = p.inertia  # the azimuth inertias do not enter
-    g = p.g
+    m5, m6 = p.m[4:]
+    r5, r6 = p.r[4:]
+    l5, l6 = p.l[4:]
+    I5, _, I7, _ = p.inertia[4:]  # the azimuth inertias do not enter
     s, c = kernel.sin_cos(q[[0, 1, 2, 3, 4, 6]])
-    qd2 = qd[:4] * qd[:4]
-    ey = -(s[:4] * qdd[:4] + c[:4] * qd2)
-    ez = c[:4] * qdd[:4] - s[:4] * qd2
-    cy, cz = c[:4], s[:4]
     moments, forces, points, relative = out
-    points[1, 1], points[1, 2] = knee = (l1 * cy[0], l1 * cz[0])
-    points[2, 1], points[2, 2] = hip = (knee[0] - l2 * cy[1], knee[1] - l2 * cz[1])
-    points[3, 1], points[3, 2] = lumbar = (hip[0] + l3 * cy[2], hip[1] + l3 * cz[2])
-    shoulder = (lumbar[0] + l4 * cy[3], lumbar[1] + l4 * cz[3])
-    points[4, 1], points[4, 2] = points[6, 1], points[6, 2] = shoulder
-    a_knee = (l1 * ey[0], l1 * ez[0])
-    a_hip = (a_knee[0] - l2 * ey[1], a_knee[1] - l2 * ez[1])
-    a_lumbar = (a_hip[0] + l3 * ey[2], a_hip[1] + l3 * ez[2])
-    a_sy, a_sz = a_lumbar[0] + l4 * ey[3], a_lumbar[1] + l4 * ez[3] + g
+    chain = _sagittal_chain(s, c, qd, qdd, p, points)
+    shoulder, (a_sy, a_sz) = chain.shoulder, chain.a_shoulder
     # arm segments in the plane: u = (0, sin p, -cos p), omega = (pd, 0, 0)
     arms = []
     for k, (i_p, i_flex) in enumerate(((4, I5), (6, I7))):
@@ -215,10 +176,69 @@ def loads_rows_planar(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: n
     forces[5, 1], forces[5, 2] = forces[7, 1], forces[7, 2] = F_el
     points[5, 1] = points[7, 1] = shoulder[0] + l5 * u5[0]
     points[5, 2] = points[7, 2] = shoulder[1] + l5 * u5[1]
-    Fy, Fz, Mx = 2.0 * F_sh[0], 2.0 * F_sh[1], 2.0 * M_sh
+    _trunk_and_legs(chain, 2.0 * F_sh[0], 2.0 * F_sh[1], 2.0 * M_sh, qdd, seat_fz, p,
+                    moments, forces)
+    relative[0, 0] = qd[0]
+    relative[1:4, 0] = qd[1:4] - qd[0:3]
+    relative[4, 0] = relative[6, 0] = w5 - qd[3]
+    relative[5, 0] = relative[7, 0] = w6 - w5
+
+
+@dataclass(frozen=True)
+class _Chain:
+    """The sagittal chain of one block: unit vectors, their accelerations, point accelerations."""
+
+    cy: np.ndarray
+    cz: np.ndarray
+    ey: np.ndarray
+    ez: np.ndarray
+    a_knee: tuple[np.ndarray, np.ndarray]
+    a_hip: tuple[np.ndarray, np.ndarray]
+    a_lumbar: tuple[np.ndarray, np.ndarray]
+    shoulder: tuple[np.ndarray, np.ndarray]
+    a_shoulder: tuple[np.ndarray, np.ndarray]
+    """The shoulder's acceleration (y, z), with g added to z."""
+
+
+def _sagittal_chain(s: np.ndarray, c: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                    p: SegmentParams, points: np.ndarray) -> _Chain:
+    """Shank to trunk (q1..q4) in the plane: writes the joint points, returns the rest.
+
+    ``s``, ``c``: sines and cosines whose first four rows are those of q1..q4; u_k = (0,
+    c_k, s_k), its acceleration (0, ey_k, ez_k); the open chain of open_chain.py.
+    """
+    l1, l2, l3, l4 = p.l[:4]
+    qd2 = qd[:4] * qd[:4]
+    ey = -(s[:4] * qdd[:4] + c[:4] * qd2)        # acceleration of u_k = (0, c_k, s_k)
+    ez = c[:4] * qdd[:4] - s[:4] * qd2
+    cy, cz = c[:4], s[:4]                        # u_k itself
+    points[1, 1], points[1, 2] = knee = (l1 * cy[0], l1 * cz[0])
+    points[2, 1], points[2, 2] = hip = (knee[0] - l2 * cy[1], knee[1] - l2 * cz[1])
+    points[3, 1], points[3, 2] = lumbar = (hip[0] + l3 * cy[2], hip[1] + l3 * cz[2])
+    shoulder = (lumbar[0] + l4 * cy[3], lumbar[1] + l4 * cz[3])
+    points[4, 1], points[4, 2] = points[6, 1], points[6, 2] = shoulder
+    a_knee = (l1 * ey[0], l1 * ez[0])
+    a_hip = (a_knee[0] - l2 * ey[1], a_knee[1] - l2 * ez[1])
+    a_lumbar = (a_hip[0] + l3 * ey[2], a_hip[1] + l3 * ez[2])
+    a_shoulder = (a_lumbar[0] + l4 * ey[3], a_lumbar[1] + l4 * ez[3] + p.g)
+    return _Chain(cy, cz, ey, ez, a_knee, a_hip, a_lumbar, shoulder, a_shoulder)
+
+
+def _trunk_and_legs(chain: _Chain, Fy: np.ndarray, Fz: np.ndarray, Mx: np.ndarray,
+                    qdd: np.ndarray, seat_fz: np.ndarray, p: SegmentParams,
+                    moments: np.ndarray, forces: np.ndarray) -> None:
+    """Trunk, pelvis, thigh and shank, planar, carrying the arms' (0, Fy, Fz), (Mx, 0, 0).
+
+    Writes the x moments and the y, z forces of the lumbar, hip, knee and ankle joints.
+    """
+    m1, m2, m3, m4 = p.m[:4]
+    r1, r2, r3, r4 = p.r[:4]
+    l1, l2, l3, l4 = p.l[:4]
+    I1, I2, I3, I4 = p.inertia[:4]
+    g, cy, cz, ey, ez = p.g, chain.cy, chain.cz, chain.ey, chain.ez
     for mass, inertia, k, com, child, point_acc in (
-            (m4, I4, 3, r4, l4, a_lumbar), (m3, I3, 2, r3, l3, a_hip),
-            (m2, I2, 1, -r2, -l2, a_knee), (m1, I1, 0, r1, l1, None)):
+            (m4, I4, 3, r4, l4, chain.a_lumbar), (m3, I3, 2, r3, l3, chain.a_hip),
+            (m2, I2, 1, -r2, -l2, chain.a_knee), (m1, I1, 0, r1, l1, None)):
         if point_acc is None:
             fy, fz = (mass * com) * ey[k], (mass * com) * ez[k] + mass * g
         else:
@@ -232,7 +252,3 @@ def loads_rows_planar(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: n
             Fz = Fz - seat_fz
         moments[k, 0] = Mx
         forces[k, 1], forces[k, 2] = Fy, Fz
-    relative[0, 0] = qd[0]
-    relative[1:4, 0] = qd[1:4] - qd[0:3]
-    relative[4, 0] = relative[6, 0] = w5 - qd[3]
-    relative[5, 0] = relative[7, 0] = w6 - w5
