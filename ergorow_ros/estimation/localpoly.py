@@ -86,19 +86,9 @@ def fit_windows(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarray,
     """
     n_eval, n_ch = t_eval_ns.shape[0], x.shape[1]
     out = np.full((3, n_eval, n_ch), np.nan)
-    n = t_ns.shape[0]
-    if n == 0 or n_eval == 0:
-        return out[0], out[1], out[2]
     p = filt.order
-    a = t_eval_ns + (filt.lag_ns - filt.window_ns)
-    b = t_eval_ns + filt.lag_ns
-    lo = np.searchsorted(t_ns, a, side='left')
-    hi = np.searchsorted(t_ns, b, side='right')
-    first_after = np.searchsorted(t_ns, b, side='left')
-    covered = first_after < n
-    start = segment_start_ns[np.minimum(first_after, n - 1)]
-    ok = covered & (start <= a) & (a >= floor_ns) & (hi - lo >= p + 1)
-    todo = np.flatnonzero(ok)
+    todo, lo, hi = _complete_windows(t_ns, segment_start_ns, t_eval_ns, filt.window_ns,
+                                     filt.lag_ns, p, floor_ns)
     if todo.size == 0:
         return out[0], out[1], out[2]
     h_ns = filt.window_ns / 2
@@ -106,6 +96,31 @@ def fit_windows(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarray,
                             np.full(todo.size, h_ns), p, filt.kernel,
                             h_ns / (filt.window_ns - filt.lag_ns))
     return out[0], out[1], out[2]
+
+
+def _complete_windows(t_ns: np.ndarray, segment_start_ns: np.ndarray, t_eval_ns: np.ndarray,
+                      window_ns: int | np.ndarray, lag_ns: int | np.ndarray, order: int,
+                      floor_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The evaluation stamps whose window can be fitted, and every window's sample range.
+
+    The window of stamp ``t`` is ``[t + lag - window, t + lag]`` (scalars or one per stamp);
+    it can be fitted when a sample at or after its end exists in the same gap-free segment
+    that holds its start, its start is not before ``floor_ns``, and it holds more than
+    ``order`` samples (module notes). Returns ``(todo, lo, hi)``: the indices of those
+    stamps, and per stamp the first sample in its window and one past its last.
+    """
+    n = t_ns.shape[0]
+    a = t_eval_ns + (lag_ns - window_ns)
+    b = t_eval_ns + lag_ns
+    lo = np.searchsorted(t_ns, a, side='left')
+    hi = np.searchsorted(t_ns, b, side='right')
+    if n == 0:
+        return np.zeros(0, dtype=np.intp), lo, hi
+    first_after = np.searchsorted(t_ns, b, side='left')
+    covered = first_after < n
+    start = segment_start_ns[np.minimum(first_after, n - 1)]
+    ok = covered & (start <= a) & (a >= floor_ns) & (hi - lo >= order + 1)
+    return np.flatnonzero(ok), lo, hi
 
 
 def fit_centred(t_ns: np.ndarray, x: np.ndarray, window: int, order: int,
@@ -317,18 +332,9 @@ def fit_windows_each(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarr
     n_eval, n_ch = t_eval_ns.shape[0], x.shape[1]
     out = np.full((3, n_eval, n_ch), np.nan)
     n = t_ns.shape[0]
-    if n == 0 or n_eval == 0:
-        return out[0], out[1], out[2]
     p = order
-    a = t_eval_ns + (lag_ns - window_ns)
-    b = t_eval_ns + lag_ns
-    lo = np.searchsorted(t_ns, a, side='left')
-    hi = np.searchsorted(t_ns, b, side='right')
-    first_after = np.searchsorted(t_ns, b, side='left')
-    covered = first_after < n
-    start = segment_start_ns[np.minimum(first_after, n - 1)]
-    ok = covered & (start <= a) & (a >= floor_ns) & (hi - lo >= p + 1)
-    todo = np.flatnonzero(ok)
+    todo, lo, hi = _complete_windows(t_ns, segment_start_ns, t_eval_ns, window_ns, lag_ns, p,
+                                     floor_ns)
     if todo.size == 0:
         return out[0], out[1], out[2]
     count = hi - lo
