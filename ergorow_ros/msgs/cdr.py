@@ -34,6 +34,7 @@ import struct
 import numpy as np
 
 from ergorow_ros.errors import ErgorowError, StampError
+from ergorow_ros.topics import JOINT_STATES, STRETCHER_WRENCH
 
 _HEADER = 4
 """Bytes of the encapsulation header before the payload."""
@@ -314,6 +315,48 @@ def decode_joint_states(datas: Sequence[bytes]) -> JointStates:
             position[k] = values[row]
     errors.sort()
     return JointStates(stamp, names, position, ok, errors)
+
+
+@dataclass(frozen=True)
+class InputBatch:
+    """One input topic's messages of a step, decoded, as the pipeline's queue takes them.
+
+    Attributes
+    ----------
+    stamp_ns, labels, values : of the messages that decoded: header stamps; the names of
+        each joint state or the frame id of each wrench; the positions of each joint state,
+        or the (n, 3) forces of the handle and seat wrenches ((n, 6) with the torques for
+        the stretcher).
+    keep : indices of those messages among the ones given, or None when all decoded.
+    errors : (index, reason) of every message that did not (:class:`Wrenches`).
+    invalid_stamps : how many of those had a header nanosec of 1e9 or more.
+    """
+
+    stamp_ns: np.ndarray
+    labels: list
+    values: np.ndarray | list[np.ndarray]
+    keep: np.ndarray | None
+    errors: list[tuple[int, str]]
+    invalid_stamps: int
+
+
+def decode_inputs(topic: str, datas: Sequence[bytes]) -> InputBatch:
+    """Decode the messages of the input ``topic`` (relative name) taken in one step."""
+    if topic == JOINT_STATES:
+        decoded = decode_joint_states(datas)
+        labels, values = decoded.names, decoded.position
+    else:
+        decoded = decode_wrenches(datas)
+        labels, values = decoded.frame_id, decoded.wrench
+        if topic != STRETCHER_WRENCH:
+            values = values[:, :3]
+    stamps, keep = decoded.stamp_ns, None
+    if decoded.errors:
+        keep = np.flatnonzero(decoded.ok)
+        stamps = stamps[keep]
+        labels = [labels[k] for k in keep]
+        values = [values[k] for k in keep] if isinstance(values, list) else values[keep]
+    return InputBatch(stamps, labels, values, keep, decoded.errors, decoded.invalid_stamps)
 
 
 class JointStateEncoder:

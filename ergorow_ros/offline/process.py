@@ -46,7 +46,6 @@ from ergorow_ros.topics import (
     JOINT_STATES,
     MARKER_ARRAY_TYPE,
     MARKERS,
-    STRETCHER_WRENCH,
     STROKES,
     WRENCH_STAMPED_TYPE,
 )
@@ -249,30 +248,19 @@ class _Feeder:
 
         The batch decoders give, bit for bit, what rclpy's ``deserialize_message`` and the
         field readers of :mod:`~ergorow_ros.msgs.convert` give message by message
-        (``test/test_process.py``); a message that does not decode is a callback error. (A
-        header nanosec >= 1e9, which ``convert`` refuses, is refused by the batch decoders
-        only from branch ``faults`` on, reason ``invalid_stamp``.)
+        (``test/test_process.py``); a message that does not decode, a header nanosec >=
+        1e9 included, is a callback error.
         """
         stream = convert.INPUT_SAMPLES[role][0]
         counters = self.counters[stream]
         counters.count_many([None] * len(datas))
-        if role == JOINT_STATES:
-            decoded = cdr.decode_joint_states(datas)
-            labels, values = decoded.names, decoded.position
-        else:
-            decoded = cdr.decode_wrenches(datas)
-            labels, values = decoded.frame_id, decoded.wrench
-            if role != STRETCHER_WRENCH:
-                values = values[:, :3]
-        stamps = decoded.stamp_ns
-        if decoded.errors:
-            for _, reason in decoded.errors:
-                counters.error(reason)
-            keep = np.flatnonzero(decoded.ok)
-            stamps, log_ns = stamps[keep], log_ns[keep]
-            labels = [labels[k] for k in keep]
-            values = [values[k] for k in keep] if isinstance(values, list) else values[keep]
-        self.queue.add_batch(stream, stamps, labels, values, log_ns)
+        batch = cdr.decode_inputs(role, datas)
+        for _, reason in batch.errors:
+            counters.error(reason)
+        stamps = batch.stamp_ns
+        if batch.keep is not None:
+            log_ns = log_ns[batch.keep]
+        self.queue.add_batch(stream, stamps, batch.labels, batch.values, log_ns)
         if role == JOINT_STATES and len(stamps):
             self.clock_offset_ns = int(log_ns[-1] - stamps[-1])
 

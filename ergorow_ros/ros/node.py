@@ -35,7 +35,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-import numpy as np
 import rclpy
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
@@ -291,20 +290,13 @@ class ErgorowNode(Node):
         stream = convert.INPUT_SAMPLES[topic][0]
         counters = self.inputs[stream]
         counters.count_many([i.get('publication_sequence_number') for i in infos])
-        if topic == JOINT_STATES:
-            decoded = cdr.decode_joint_states(datas)
-            labels, values = decoded.names, decoded.position
-        else:
-            decoded = cdr.decode_wrenches(datas)
-            labels, values = decoded.frame_id, decoded.wrench
-        invalid = decoded.invalid_stamps
-        if invalid:
-            self.pipeline.reject(stream, StampError.reason, invalid)
-        for _, reason in decoded.errors:
+        batch = cdr.decode_inputs(topic, datas)
+        if batch.invalid_stamps:
+            self.pipeline.reject(stream, StampError.reason, batch.invalid_stamps)
+        for _, reason in batch.errors:
             if not reason.startswith(StampError.reason):
                 counters.error(reason)
-        ok = decoded.ok
-        keep = np.flatnonzero(ok) if decoded.errors else None
+        keep = batch.keep
         if self.writer is not None:
             sent = [i.get('source_timestamp') or None for i in infos]
             if keep is None:
@@ -312,14 +304,8 @@ class ErgorowNode(Node):
             else:
                 self.writer.write_many(self._recorded[topic], [datas[k] for k in keep], now_ns,
                                        [sent[k] for k in keep])
-        stamps = decoded.stamp_ns
-        if keep is not None:
-            stamps = stamps[keep]
-            labels = [labels[k] for k in keep]
-            values = ([values[k] for k in keep] if isinstance(values, list) else values[keep])
-        if topic != STRETCHER_WRENCH and topic != JOINT_STATES:
-            values = values[:, :3]
-        self._queue.add_batch(stream, stamps, labels, values, self._arrival_ns(now_ns))
+        self._queue.add_batch(stream, batch.stamp_ns, batch.labels, batch.values,
+                              self._arrival_ns(now_ns))
 
     def _while_up(self, action: Callable[..., None], *args: object) -> None:
         """Run ``action``; if it fails because a signal shut the context down, stop quietly."""
