@@ -142,24 +142,12 @@ class BagWriter:
         publish_time_ns = log_time_ns if publish_time_ns is None else _stamp(
             'publish_time_ns', publish_time_ns)
         with self._lock:
-            self._check_open()
-            info = self._topics.get(topic)
-            if info is None:
-                raise ParameterError('topic', topic, 'must be declared with add_topic() first')
-            current = self._metadata.files[-1]
-            if current.message_count and self._should_split(current, log_time_ns):
-                self._finish_file()
-                self._open_file()
-                current, self._last_flush_ns = self._metadata.files[-1], None
+            info, current = self._target(topic, log_time_ns)
             self._writer.add_message(self._channel_ids[topic], log_time_ns, bytes(data),
                                      publish_time_ns)
             current.add(log_time_ns)
             info.message_count += 1
-            self._last_log_ns = log_time_ns
-            if self._last_flush_ns is None:
-                self._last_flush_ns = log_time_ns
-            elif log_time_ns - self._last_flush_ns >= self._flush_period_ns:
-                self._flush(log_time_ns)
+            self._logged(log_time_ns)
 
     def write_many(self, topic: str, datas: Sequence[bytes], log_time_ns: int,
                    publish_times_ns: Sequence[int | None] | None = None) -> None:
@@ -175,26 +163,37 @@ class BagWriter:
         publish = [log_time_ns if t is None else _stamp('publish_time_ns', t)
                    for t in (publish_times_ns or [None] * len(datas))]
         with self._lock:
-            self._check_open()
-            info = self._topics.get(topic)
-            if info is None:
-                raise ParameterError('topic', topic, 'must be declared with add_topic() first')
-            current = self._metadata.files[-1]
-            if current.message_count and self._should_split(current, log_time_ns):
-                self._finish_file()
-                self._open_file()
-                current, self._last_flush_ns = self._metadata.files[-1], None
+            info, current = self._target(topic, log_time_ns)
             channel, add = self._channel_ids[topic], self._writer.add_message
             for data, sent in zip(datas, publish, strict=True):
                 add(channel, log_time_ns, bytes(data), sent)
-            for _ in datas:
-                current.add(log_time_ns)
+            current.add_span(log_time_ns, log_time_ns, len(datas))
             info.message_count += len(datas)
-            self._last_log_ns = log_time_ns
-            if self._last_flush_ns is None:
-                self._last_flush_ns = log_time_ns
-            elif log_time_ns - self._last_flush_ns >= self._flush_period_ns:
-                self._flush(log_time_ns)
+            self._logged(log_time_ns)
+
+    def _target(self, topic: str, log_time_ns: int) -> tuple:
+        """Under the lock: the topic's info and the file for a message at ``log_time_ns``.
+
+        The topic must be declared; a split that is due opens the next file first.
+        """
+        self._check_open()
+        info = self._topics.get(topic)
+        if info is None:
+            raise ParameterError('topic', topic, 'must be declared with add_topic() first')
+        current = self._metadata.files[-1]
+        if current.message_count and self._should_split(current, log_time_ns):
+            self._finish_file()
+            self._open_file()
+            current, self._last_flush_ns = self._metadata.files[-1], None
+        return info, current
+
+    def _logged(self, log_time_ns: int) -> None:
+        """Under the lock, after a write at ``log_time_ns``: flush once a period is due."""
+        self._last_log_ns = log_time_ns
+        if self._last_flush_ns is None:
+            self._last_flush_ns = log_time_ns
+        elif log_time_ns - self._last_flush_ns >= self._flush_period_ns:
+            self._flush(log_time_ns)
 
     @property
     def closed(self) -> bool:
