@@ -177,6 +177,7 @@ def test_every_fault_class_is_said_and_costs_no_valid_row(monkeypatch, tmp_path)
         final = {s.name: diag_values(s) for s in diagnostics[-1].status}
         log = stop(node, signal.SIGINT)
         assert node.returncode == 0, log
+        assert 'context is invalid' not in log  # the summary reached /rosout before shutdown
         ex.shutdown()
         listener.destroy_node()
     # zero valid rows lost: exactly the reference's rows, the same torques

@@ -25,7 +25,15 @@ from ergorow_ros.bag import RELIABLE, SENSOR_DATA, BagReader, BagWriter, QosProf
 from ergorow_ros.errors import ParameterError
 from ergorow_ros.msgs import convert
 from ergorow_ros.ros.rclpy_qos import replay_qos, to_rclpy
-from ergorow_ros.ros.replay import parse_remaps, run_replay, split_ros_args, wall_offset_s
+from ergorow_ros.ros.replay import (
+    MIN_DEPTH,
+    BagPlayer,
+    parse_remaps,
+    publisher_qos,
+    run_replay,
+    split_ros_args,
+    wall_offset_s,
+)
 
 sys.path.insert(0, str(Path(__file__).parent))
 from ros_helpers import localhost_domain, scenario_events, spin_until, start, stop
@@ -173,3 +181,35 @@ def test_recorded_qos_maps_to_a_publisher_qos():
     assert merged.reliability == ReliabilityPolicy.RELIABLE
     assert merged.durability == DurabilityPolicy.TRANSIENT_LOCAL and '2 different' in warning
     assert replay_qos([])[0].reliability == ReliabilityPolicy.RELIABLE
+
+
+def test_reliable_volatile_publishers_keep_a_burst(bag):
+    """A reliable keep-last-10 writer overwrites messages not yet acknowledged when a burst
+    (wrenches held back, then sent at once) outruns the subscriber: CI lost 15 of 500 that
+    way. The replay's reliable, volatile publishers keep ``--min-depth`` (default 1000)."""
+    reader = BagReader(bag)
+    topics, _ = publisher_qos(reader, {t: t for t in TYPES})
+    assert topics['/joint_states'][1].depth == MIN_DEPTH == 1000  # recorded RELIABLE, 10
+    assert topics['/seat/wrench'][1].reliability == ReliabilityPolicy.RELIABLE
+    assert topics['/handle/wrench'][1].depth == 10  # best effort: no retransmission history
+    assert publisher_qos(reader, {'/seat/wrench': '/s'}, 5)[0]['/s'][1].depth == 10
+    assert run_replay([str(bag), '--min-depth', '0']) == 2
+
+
+def test_clock_waits_for_a_subscriber_of_its_own(domain):
+    """A ``use_sim_time`` node takes nothing before its first /clock: data that reaches it
+    first waits in its queue, and a slow /clock discovery overflowed it (CI: 86 of 7614
+    inputs lost). So ``--wait-for-subscribers`` waits for a /clock subscriber too."""
+    ctx, _ = domain
+    player = BagPlayer({'/joint_states': ('sensor_msgs/msg/JointState', RELIABLE_QOS)},
+                       clock=True, context=ctx)
+    probe = Probe(ctx, {'/joint_states': (JointState, RELIABLE_QOS, True)})
+    assert player.wait_for_subscribers(0, 0.0) == []
+    spin_until(probe.ex, lambda: player.topic_publishers['/joint_states']
+               .get_subscription_count() == 1, 'the data subscriber')
+    assert player.wait_for_subscribers(1, 0.2) == ['/clock']
+    probe.node.create_subscription(Clock, '/clock', lambda _: None, RELIABLE_QOS)
+    assert player.wait_for_subscribers(1, 30.0) == []
+    probe.ex.shutdown()
+    probe.node.destroy_node()
+    player.destroy_node()

@@ -4,8 +4,8 @@ Each command runs as a real subprocess. The signal is sent once a library the co
 imports at start-up is mapped into the process (read from ``/proc/<pid>/maps``), so it lands
 in the middle of the imports: before the fix that printed a KeyboardInterrupt traceback.
 Code 130 (128 + SIGINT) can only come from the start-up path: a node that has started
-handles SIGINT through rclpy and exits 0 (test_node.py), ``ergorow process`` would not be
-done yet either.
+turns SIGINT into a stop request (ergorow_ros/ros/signals.py) and exits 0 (test_node.py),
+``ergorow process`` would not be done yet either.
 """
 
 from pathlib import Path
@@ -51,3 +51,32 @@ def test_sigint_during_imports_exits_quietly_with_130(cmd, library, tmp_path):
     code, stderr = interrupt_while_loading([a.format(tmp=tmp_path) for a in cmd], library)
     assert code == 130, stderr
     assert 'Traceback' not in stderr and 'KeyboardInterrupt' not in stderr, stderr
+
+
+def test_a_stop_signal_is_a_request_and_the_context_stays_valid(monkeypatch):
+    """The programs' own handling (ergorow_ros/ros/signals.py): SIGINT and SIGTERM set the
+    request and raise nothing; rclpy's context is not shut down behind the main thread's back
+    (its handlers did that from a thread of their own while the nodes were being destroyed:
+    a SIGSEGV after the shutdown summary in CI). A second signal gets the previous handler."""
+    import os
+
+    import rclpy
+
+    from ergorow_ros.ros.signals import ros_session
+
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    before = signal.getsignal(signal.SIGINT)
+    with ros_session([]) as stop:
+        assert not stop.requested
+        os.kill(os.getpid(), signal.SIGTERM)
+        deadline = time.monotonic() + 0.5  # rclpy's handler shut the context down within ms
+        while time.monotonic() < deadline:
+            assert rclpy.ok()
+            time.sleep(0.01)
+        assert stop.requested and stop.signum == signal.SIGTERM
+        os.kill(os.getpid(), signal.SIGINT)
+        assert stop.signum == signal.SIGTERM  # the first signal is the one said
+        with pytest.raises(KeyboardInterrupt):  # SIGINT's first: the handler that was there
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+    assert not rclpy.ok() and signal.getsignal(signal.SIGINT) is before

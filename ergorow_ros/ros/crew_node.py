@@ -23,9 +23,8 @@ import functools
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
-import rclpy
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
@@ -42,6 +41,7 @@ from ergorow_ros.msgs.crew import (
 from ergorow_ros.offline.commands import add_pipeline_options
 from ergorow_ros.offline.crew import add_crew_options, crew_config, run_crew_offline
 from ergorow_ros.ros.node_sinks import run_path
+from ergorow_ros.ros.signals import ros_session, spin_until_stopped
 from ergorow_ros.topics import CREW_STROKES
 from ergorow_ros.viz.crew_view import CrewView
 
@@ -213,23 +213,24 @@ def main(args: Sequence[str] | None = None) -> int:
     if opts.bags:
         return run_crew_offline(opts)
     config = crew_config(opts)
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CrewNode(opts.ergometers, config, record_path=opts.record,
-                        rerun_mode=opts.rerun, rerun_path=opts.rerun_path,
-                        rerun_url=opts.rerun_url, rerun_port=opts.rerun_port,
-                        depth=opts.depth)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:  # a signal's shutdown racing the executor's wait set (ros2cli#854)
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    with ros_session(args) as stop:
+        node = None
+        try:
+            node = CrewNode(opts.ergometers, config, record_path=opts.record,
+                            rerun_mode=opts.rerun, rerun_path=opts.rerun_path,
+                            rerun_url=opts.rerun_url, rerun_port=opts.rerun_port,
+                            depth=opts.depth)
+            executor = SingleThreadedExecutor(context=node.context)
+            executor.add_node(node)
+            try:
+                spin_until_stopped(executor, stop)
+            finally:
+                executor.shutdown()
+        except ExternalShutdownException:
+            pass
+        finally:
+            if node is not None:
+                node.destroy_node()
     return 0
 
 

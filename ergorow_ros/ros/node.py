@@ -35,7 +35,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
-import rclpy
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
@@ -64,6 +63,7 @@ from ergorow_ros.ros.parameters import (
     unknown_parameters,
     validate,
 )
+from ergorow_ros.ros.signals import StopRequest, ros_session, spin_until_stopped
 from ergorow_ros.stream.bandwidth_report import bag_metadata, estimator_status, windows_now
 from ergorow_ros.stream.feed import InputCounters, InputQueue
 from ergorow_ros.stream.health import Health, OutputCounters
@@ -548,8 +548,9 @@ def step_all(nodes: Sequence[ErgorowNode]) -> None:
         node.publish_results(res, started)
 
 
-def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None) -> None:
-    """Spin ``nodes`` (ergometer nodes, a crew node, ...) behind one executor until shutdown.
+def spin_nodes(nodes: Sequence[Node], stop: StopRequest,
+               executor: Executor | None = None) -> None:
+    """Spin ``nodes`` (ergometer nodes, a crew node, ...) behind one executor until ``stop``.
 
     The executor (default a :class:`SingleThreadedExecutor` of the nodes' context) wakes
     for the nodes' timers only: their inputs are taken in each step (:class:`TakenGroup`).
@@ -558,7 +559,7 @@ def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None) -> None:
     for node in nodes:
         executor.add_node(node)
     try:
-        executor.spin()
+        spin_until_stopped(executor, stop)
     finally:
         executor.shutdown()
 
@@ -583,20 +584,16 @@ def main(args: Sequence[str] | None = None) -> None:
     """Entry point of ``ergorow_node`` (``args``: full argv, program name first)."""
     args = list(sys.argv if args is None else args)
     options = _parser().parse_args(remove_ros_args(args=args)[1:])
-    rclpy.init(args=args)
-    nodes: list[ErgorowNode] = []
-    try:
-        nodes = build_nodes(options.ergometers.split(','))
-        spin_nodes(nodes)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:  # a signal's shutdown racing the executor's wait set (ros2cli#854)
-        if rclpy.ok():
-            raise
-    finally:
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    with ros_session(args) as stop:
+        nodes: list[ErgorowNode] = []
+        try:
+            nodes = build_nodes(options.ergometers.split(','))
+            spin_nodes(nodes, stop)
+        except ExternalShutdownException:
+            pass
+        finally:
+            for node in nodes:
+                node.destroy_node()
 
 
 def run_node(argv: Sequence[str] | None = None) -> int:

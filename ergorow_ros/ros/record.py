@@ -22,7 +22,6 @@ import re
 import sys
 import time
 
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -33,6 +32,7 @@ from ergorow_ros.errors import ErgorowError, ParameterError
 from ergorow_ros.ros.node_sinks import run_path
 from ergorow_ros.ros.rclpy_qos import from_rclpy, subscription_qos
 from ergorow_ros.ros.replay import message_class, split_ros_args
+from ergorow_ros.ros.signals import StopRequest, ros_session, spin_until_stopped
 
 NODE_NAME = 'ergorow_record'
 DEFAULT_EXCLUDED = ('/rosout', '/parameter_events')
@@ -200,14 +200,13 @@ def _options(argv: Sequence[str]) -> argparse.Namespace:
     return opts
 
 
-def record(recorder: BagRecorder, duration_s: float | None) -> None:
-    """Spin ``recorder`` until shut down (signal) or ``duration_s`` of wall time."""
+def record(recorder: BagRecorder, duration_s: float | None, stop: StopRequest) -> None:
+    """Spin ``recorder`` until ``stop`` (a signal) or ``duration_s`` of wall time."""
     executor = SingleThreadedExecutor(context=recorder.context)
     executor.add_node(recorder)
     deadline = None if duration_s is None else time.monotonic() + duration_s
     try:
-        while recorder.context.ok() and (deadline is None or time.monotonic() < deadline):
-            executor.spin_once(timeout_sec=0.1)
+        spin_until_stopped(executor, stop, deadline)
     finally:
         executor.remove_node(recorder)
         executor.shutdown()
@@ -222,25 +221,21 @@ def main(args: Sequence[str] | None = None) -> int:
     writer = BagWriter(path, compression=None if opts.compression == 'none' else opts.compression,
                        max_bag_size=opts.max_bag_size, max_bag_duration_s=opts.max_bag_duration)
     recorder = None
-    try:
-        rclpy.init(args=[user[0], *ros])
-        recorder = BagRecorder(writer, selection, depth=opts.qos_depth,
-                               polling_interval_s=opts.polling_interval)
-        print(f'ergorow record: writing {path}', flush=True)
-        record(recorder, opts.duration)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:  # a signal's shutdown racing the executor's wait set
-        if rclpy.ok():
-            raise
-    finally:
-        writer.close()
-        if recorder is not None:
-            counts = recorder.counts
-            recorder.destroy_node()
-            print(f'ergorow record: {sum(counts.values())} messages on {len(counts)} topics '
-                  f'in {path}', flush=True)
-        rclpy.try_shutdown()
+    with ros_session([user[0], *ros]) as stop:
+        try:
+            recorder = BagRecorder(writer, selection, depth=opts.qos_depth,
+                                   polling_interval_s=opts.polling_interval)
+            print(f'ergorow record: writing {path}', flush=True)
+            record(recorder, opts.duration, stop)
+        except ExternalShutdownException:
+            pass
+        finally:
+            writer.close()
+            if recorder is not None:
+                counts = recorder.counts
+                recorder.destroy_node()
+                print(f'ergorow record: {sum(counts.values())} messages on {len(counts)} '
+                      f'topics in {path}', flush=True)
     return 0
 
 

@@ -5,9 +5,13 @@ times of the bag scaled by ``--rate``, each topic through a publisher with the Q
 recorded publishers offered (:func:`ergorow_ros.ros.rclpy_qos.replay_qos`). ``--clock [HZ]``
 publishes the bag time on ``/clock`` (rosgraph_msgs/Clock) for nodes with
 ``use_sim_time``; ``--loop`` starts over at the end; ``--wait-for-subscribers N`` holds
-the first message until every replayed topic has N matched subscriptions, so a test or a
-pipeline of nodes can start the replay before its subscribers. At the end the reliable
-publishers wait (up to ``--wait-timeout``) for every subscriber to acknowledge.
+the first message until every replayed topic has N matched subscriptions (and ``/clock``
+one, when it is published), so a test or a pipeline of nodes can start the replay before
+its subscribers. A reliable, volatile publisher keeps at least ``--min-depth`` messages
+(default 1000): a burst in the bag (data held back and sent at once) then reaches a reliable
+subscriber whole, where the recorded depth (often 10) lets the writer overwrite messages
+not yet acknowledged. At the end the reliable publishers wait (up to ``--wait-timeout``)
+for every subscriber to acknowledge.
 """
 
 from __future__ import annotations
@@ -18,22 +22,24 @@ import importlib
 import sys
 import time
 
-import rclpy
 from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from ergorow_ros.bag import BagMessage, BagReader
 from ergorow_ros.errors import ErgorowError, ParameterError
 from ergorow_ros.msgs import convert
 from ergorow_ros.ros.rclpy_qos import replay_qos
+from ergorow_ros.ros.signals import StopRequest, ros_session
 from ergorow_ros.topics import CLOCK
 
 NODE_NAME = 'ergorow_replay'
 _MAX_SLEEP_S = 0.05
+MIN_DEPTH = 1000
+"""Default ``--min-depth``: 1 s of a 1 kHz stream (the node's ``qos.depth`` default)."""
 """Longest single sleep, so a signal or the next /clock tick is never missed by much."""
 
 
@@ -84,24 +90,39 @@ class BagPlayer(Node):
     ----------
     topics : published topic name -> (message type ``pkg/msg/Type``, QoS).
     clock : publish ``/clock`` too.
+    stop : the program's :class:`~ergorow_ros.ros.signals.StopRequest`: publishing ends
+        when it is requested (or the context shut down).
     context, cli_args : passed to :class:`rclpy.node.Node` (node name ``ergorow_replay``).
     """
 
     def __init__(self, topics: Mapping[str, tuple[str, QoSProfile]], clock: bool = False, *,
-                 context: Context | None = None, cli_args: list[str] | None = None) -> None:
+                 stop: StopRequest | None = None, context: Context | None = None,
+                 cli_args: list[str] | None = None) -> None:
         super().__init__(NODE_NAME, context=context, cli_args=cli_args)
+        self.stop = stop or StopRequest()
         self.topic_publishers = {name: self.create_publisher(message_class(msgtype), name, qos)
                                  for name, (msgtype, qos) in topics.items()}
         self.clock_publisher = self.create_publisher(Clock, CLOCK, 10) if clock else None
         self.published = 0
 
+    def running(self) -> bool:
+        """Neither a stop request nor a shut-down context."""
+        return not self.stop.requested and self.context.ok()
+
     def wait_for_subscribers(self, count: int, timeout_s: float) -> list[str]:
-        """Wait until every topic has ``count`` matched subscriptions; the topics that lack."""
+        """Wait until every topic has ``count`` matched subscriptions; the topics that lack.
+
+        With ``/clock`` published, it needs one subscription too (when ``count`` > 0): a
+        ``use_sim_time`` node takes no input before its first ``/clock``, so data sent
+        before ``/clock`` reaches it waits in its queue, and a long discovery overflows it.
+        """
         deadline = time.monotonic() + timeout_s
+        needed = [(name, pub, count) for name, pub in self.topic_publishers.items()]
+        if self.clock_publisher is not None:
+            needed.append((CLOCK, self.clock_publisher, min(count, 1)))
         while True:
-            lacking = [name for name, pub in self.topic_publishers.items()
-                       if pub.get_subscription_count() < count]
-            if not lacking or time.monotonic() >= deadline or not self.context.ok():
+            lacking = [name for name, pub, n in needed if pub.get_subscription_count() < n]
+            if not lacking or time.monotonic() >= deadline or not self.running():
                 return lacking
             time.sleep(0.01)
 
@@ -117,7 +138,7 @@ class BagPlayer(Node):
         for message in messages:
             due = t0 + wall_offset_s(message.log_time_ns, start_ns, rate)
             while (now := time.monotonic()) < due or (period and next_tick <= now):
-                if not self.context.ok():
+                if not self.running():
                     return now - t0
                 if period and next_tick <= now:
                     bag_ns = start_ns + round((now - t0) * rate * 1e9)
@@ -126,7 +147,7 @@ class BagPlayer(Node):
                     continue
                 time.sleep(min(due - now, _MAX_SLEEP_S,
                                next_tick - now if period else _MAX_SLEEP_S))
-            if not self.context.ok():
+            if not self.running():
                 break
             self.topic_publishers[names[message.topic]].publish(message.data)
             self.published += 1
@@ -163,7 +184,12 @@ def _parser() -> argparse.ArgumentParser:
                         help='publish bag topic OLD as NEW (repeatable)')
     parser.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
                         help='before the first message, wait until every replayed topic has '
-                             'N matched subscriptions, subscribers (0 = do not wait)')
+                             'N matched subscriptions (and /clock one), subscribers (0 = do '
+                             'not wait)')
+    parser.add_argument('--min-depth', type=int, default=MIN_DEPTH, metavar='N',
+                        help='keep-last depth of the reliable, volatile publishers at least '
+                             'this (the recorded depth if larger), so that a burst in the '
+                             'bag reaches reliable subscribers whole, messages')
     parser.add_argument('--wait-timeout', type=float, default=30.0, metavar='S',
                         help='how long to wait for subscribers, and at the end for '
                              'acknowledgements, s')
@@ -175,6 +201,8 @@ def _options(user: Sequence[str]) -> argparse.Namespace:
     opts = _parser().parse_args(user[1:])
     if not (opts.rate > 0 and (opts.clock is None or opts.clock > 0)):
         raise ParameterError('--rate/--clock', (opts.rate, opts.clock), 'must be positive')
+    if opts.min_depth < 1:
+        raise ParameterError('--min-depth', opts.min_depth, 'must be at least 1')
     return opts
 
 
@@ -189,12 +217,21 @@ def select_topics(reader: BagReader, topics: Sequence[str] | None,
     return {topic: remaps.get(topic, topic) for topic in selected}
 
 
-def publisher_qos(reader: BagReader, names: Mapping[str, str]
+def publisher_qos(reader: BagReader, names: Mapping[str, str], min_depth: int = MIN_DEPTH
                   ) -> tuple[dict[str, tuple[str, QoSProfile]], list[str]]:
-    """Published name -> (type, QoS) from the recorded offers, and the QoS warnings."""
+    """Published name -> (type, QoS) from the recorded offers, and the QoS warnings.
+
+    A reliable, volatile, keep-last publisher keeps at least ``min_depth`` messages (the
+    depth is the writer's own history, no part of QoS matching); a transient-local one
+    keeps its recorded depth, which is what it gives a late subscriber.
+    """
     topics, warnings = {}, []
     for topic, name in names.items():
         qos, warning = replay_qos(reader.topics[topic].qos)
+        if (qos.reliability is ReliabilityPolicy.RELIABLE
+                and qos.durability is DurabilityPolicy.VOLATILE
+                and qos.history is HistoryPolicy.KEEP_LAST):
+            qos.depth = max(qos.depth, min_depth)
         topics[name] = (reader.topics[topic].msgtype, qos)
         warnings += [f'{topic}: {warning}'] if warning else []
     return topics, warnings
@@ -214,9 +251,9 @@ def replay(player: BagPlayer, reader: BagReader, names: Mapping[str, str],
     while True:
         player.play(reader.messages(topics=list(names)), reader.start_time_ns, opts.rate,
                     names, opts.clock)
-        if not (opts.loop and player.context.ok()):
+        if not (opts.loop and player.running()):
             break
-    if player.context.ok():
+    if player.running():
         player.wait_for_acks(opts.wait_timeout)
     print(f'ergorow replay: published {player.published} messages', flush=True)
     return 0
@@ -230,23 +267,19 @@ def main(args: Sequence[str] | None = None) -> int:
     for problem in reader.problems:
         print(f'ergorow replay: {problem}', file=sys.stderr)
     names = select_topics(reader, opts.topics, opts.remap)
-    rclpy.init(args=[user[0], *ros])
-    player = None
-    try:
-        topics, warnings = publisher_qos(reader, names)
-        player = BagPlayer(topics, clock=opts.clock is not None)
-        for warning in warnings:
-            player.get_logger().warning(warning)
-        return replay(player, reader, names, opts)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:  # publishing while a signal shuts the context down
-        if rclpy.ok():
-            raise
-    finally:
-        if player is not None:
-            player.destroy_node()
-        rclpy.try_shutdown()
+    with ros_session([user[0], *ros]) as stop:
+        player = None
+        try:
+            topics, warnings = publisher_qos(reader, names, opts.min_depth)
+            player = BagPlayer(topics, clock=opts.clock is not None, stop=stop)
+            for warning in warnings:
+                player.get_logger().warning(warning)
+            return replay(player, reader, names, opts)
+        except ExternalShutdownException:
+            pass
+        finally:
+            if player is not None:
+                player.destroy_node()
     return 0
 
 

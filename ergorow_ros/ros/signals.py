@@ -1,0 +1,89 @@
+"""SIGINT and SIGTERM as a request to stop, handled by the main thread alone.
+
+rclpy's own handlers (``SignalHandlerOptions.ALL``) raise ``KeyboardInterrupt`` in the main
+thread and shut the contexts down from a thread of their own a moment later. The main
+thread, meanwhile, is already destroying its nodes: ``rcl_shutdown`` then runs beside
+``rcl_node_fini`` (a node died of SIGSEGV after its shutdown summary in CI), and the summary
+fails to reach ``/rosout`` ("publisher's context is invalid") on every Ctrl-C.
+
+The ergorow programs start rclpy through :func:`ros_session` instead: rclpy installs no
+handler, and :class:`StopRequest` turns the first SIGINT or SIGTERM into a flag that the
+spin loop (:func:`spin_until_stopped`) reads at its next wake-up. The main thread then
+destroys its nodes while the context is valid, and only then shuts rclpy down. The first
+signal also puts the previous handler back, so a second one ends a stuck shutdown at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+import signal
+import time
+from types import FrameType
+
+import rclpy
+from rclpy.executors import Executor
+from rclpy.signals import SignalHandlerOptions
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+WAKE_S = 0.1
+"""Longest wait of one spin: a stop request is seen at most this late, s."""
+
+
+class StopRequest:
+    """The first SIGINT or SIGTERM received while installed (``signum``, None before)."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._previous: dict[int, Callable | int | None] = {}
+
+    @property
+    def requested(self) -> bool:
+        """Whether a stop signal came."""
+        return self.signum is not None
+
+    def install(self) -> StopRequest:
+        """Handle :data:`SIGNALS` here (main thread only, as any Python signal handler)."""
+        for sig in SIGNALS:
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def restore(self) -> None:
+        """Put back the handlers that were there before :meth:`install`."""
+        for sig, handler in self._previous.items():
+            if signal.getsignal(sig) == self._handle:
+                signal.signal(sig, handler)
+        self._previous.clear()
+
+    def _handle(self, signum: int, _frame: FrameType | None) -> None:
+        if self.signum is None:
+            self.signum = signum
+        previous = self._previous.pop(signum, None)
+        if previous is not None:
+            signal.signal(signum, previous)
+
+
+@contextmanager
+def ros_session(args: Sequence[str] | None = None) -> Iterator[StopRequest]:
+    """``rclpy.init`` without rclpy's signal handlers; the stop request; ``try_shutdown``.
+
+    The body destroys its nodes (in a ``finally``) before the session shuts rclpy down.
+    """
+    stop = StopRequest().install()
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        yield stop
+    finally:
+        rclpy.try_shutdown()
+        stop.restore()
+
+
+def spin_until_stopped(executor: Executor, stop: StopRequest,
+                       deadline: float | None = None) -> None:
+    """Spin ``executor`` until a stop request, the context's shutdown or ``deadline``.
+
+    ``deadline`` is a ``time.monotonic()`` time (None: none).
+    """
+    while (not stop.requested and executor.context.ok()
+           and (deadline is None or time.monotonic() < deadline)):
+        executor.spin_once(timeout_sec=WAKE_S)
