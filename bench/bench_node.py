@@ -126,24 +126,26 @@ def relay_main() -> None:
     """The baseline: every input message of /erg1 republished raw, default executor."""
     from geometry_msgs.msg import WrenchStamped
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    rclpy.init()
-    node = rclpy.create_node('bench_relay', namespace='/erg1')
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
-    for topic in TOPICS:
-        msgtype = JointState if topic == 'joint_states' else WrenchStamped
-        pub = node.create_publisher(msgtype, f'relayed/{topic}', 10)
-        node.create_subscription(msgtype, topic, pub.publish, qos, raw=True)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    from ergorow_ros.ros.signals import ros_session, spin_until_stopped
+
+    with ros_session() as stop:  # SIGINT from the driver: a clean stop, as the node's
+        node = rclpy.create_node('bench_relay', namespace='/erg1')
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        for topic in TOPICS:
+            msgtype = JointState if topic == 'joint_states' else WrenchStamped
+            pub = node.create_publisher(msgtype, f'relayed/{topic}', 10)
+            node.create_subscription(msgtype, topic, pub.publish, qos, raw=True)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            spin_until_stopped(executor, stop)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
 
 
 # ------------------------------------------------------------------ the driver
