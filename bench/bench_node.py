@@ -73,51 +73,51 @@ def templates(seconds: float, seed: int) -> dict[str, list[bytes]]:
 
 def sensors_main(count: int, seconds: float, wait_s: float = 60.0) -> None:
     """The publisher process: prints START, publishes for ``seconds``, prints the counts."""
+    from geometry_msgs.msg import WrenchStamped
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    rclpy.init()
-    node = rclpy.create_node('bench_sensors')
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                     reliability=ReliabilityPolicy.BEST_EFFORT)
-    from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
 
-    pubs = {(ns, t): node.create_publisher(JointState if t == 'joint_states' else WrenchStamped,
-                                           f'{ns}/{t}', qos)
+    from ergorow_ros.ros.signals import ros_session
+
+    with ros_session():  # the driver's SIGINT: no traceback while END is printed
+        node = rclpy.create_node('bench_sensors')
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.BEST_EFFORT)
+        pubs = {(ns, t): node.create_publisher(
+            JointState if t == 'joint_states' else WrenchStamped, f'{ns}/{t}', qos)
             for ns in namespaces(count) for t in TOPICS}
-    shared = templates(seconds, 0)  # every ergometer rows the same session
-    data = {ns: shared for ns in namespaces(count)}
-    deadline = time.monotonic() + wait_s
-    while not all(p.get_subscription_count() for p in pubs.values()):
-        if time.monotonic() > deadline:
-            print('TIMEOUT', flush=True)
-            return
-        time.sleep(0.05)
-    time.sleep(0.5)  # let discovery settle on both sides
-    sent = {f'{ns}/{t}': 0 for ns, t in pubs}
-    stamp = struct.Struct('<iI')
-    t0, wall0 = time.monotonic(), time.time_ns()
-    wall0 -= wall0 % 1_000_000
-    print(f'START {wall0}', flush=True)
-    n_ms = int(seconds * 1000)
-    for ms in range(n_ms):
-        delay = t0 + ms * 1e-3 - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        t_ns = wall0 + ms * 1_000_000
-        header = stamp.pack(t_ns // 1_000_000_000, t_ns % 1_000_000_000)
-        topics = TOPICS if ms % 5 == 0 else TOPICS[1:]
-        for ns in data:
-            for topic in topics:
-                seq = data[ns][topic]
-                raw = seq[(ms // 5 if topic == 'joint_states' else ms) % len(seq)]
-                pubs[(ns, topic)].publish(raw[:4] + header + raw[12:])
-                sent[f'{ns}/{topic}'] += 1
-    print('END ' + json.dumps({'sent': sent, 'late_s': time.monotonic() - t0 - seconds}),
-          flush=True)
-    node.destroy_node()
-    rclpy.try_shutdown()
+        shared = templates(seconds, 0)  # every ergometer rows the same session
+        data = {ns: shared for ns in namespaces(count)}
+        deadline = time.monotonic() + wait_s
+        while not all(p.get_subscription_count() for p in pubs.values()):
+            if time.monotonic() > deadline:
+                print('TIMEOUT', flush=True)
+                return
+            time.sleep(0.05)
+        time.sleep(0.5)  # let discovery settle on both sides
+        sent = {f'{ns}/{t}': 0 for ns, t in pubs}
+        stamp = struct.Struct('<iI')
+        t0, wall0 = time.monotonic(), time.time_ns()
+        wall0 -= wall0 % 1_000_000
+        print(f'START {wall0}', flush=True)
+        n_ms = int(seconds * 1000)
+        for ms in range(n_ms):
+            delay = t0 + ms * 1e-3 - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            t_ns = wall0 + ms * 1_000_000
+            header = stamp.pack(t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+            topics = TOPICS if ms % 5 == 0 else TOPICS[1:]
+            for ns in data:
+                for topic in topics:
+                    seq = data[ns][topic]
+                    raw = seq[(ms // 5 if topic == 'joint_states' else ms) % len(seq)]
+                    pubs[(ns, topic)].publish(raw[:4] + header + raw[12:])
+                    sent[f'{ns}/{topic}'] += 1
+        print('END ' + json.dumps({'sent': sent, 'late_s': time.monotonic() - t0 - seconds}),
+              flush=True)
+        node.destroy_node()
 
 
 # ------------------------------------------------------------------ the bare relay baseline
