@@ -389,3 +389,32 @@ def test_exit_status_of_many_bags():
     assert exit_status([ok, unusable]) == 1
     assert exit_status([unusable, unusable]) == 2
     assert exit_status([]) == 2
+
+
+def test_a_header_nanosec_of_1e9_is_an_invalid_stamp_rejection_as_in_the_node(tmp_path):
+    """A joint state whose header nanosec is 1.5e9 is refused as ``rejected.invalid_stamp``
+    (the node's accounting, test_node_faults.py), not counted as undecodable; an undecodable
+    message still is. Both cost no row of the valid messages around them."""
+    from ergorow_ros.bag import BagWriter
+    from ergorow_ros.msgs import convert
+
+    src = write_synth_bag(synthesize(SynthConfig(strokes=2, seed=3)), tmp_path / 'src')
+    bag = tmp_path / 'bad'
+    reader = BagReader(src)
+    joints = list(reader.messages(topics=['/joint_states']))
+    with BagWriter(bag) as writer:
+        for name, info in reader.topics.items():
+            writer.add_topic(name, info.msgtype, info.qos)
+        for m in reader.messages():
+            writer.write(m.topic, m.data, m.log_time_ns)
+            if m.log_time_ns == joints[100].log_time_ns and m.topic == '/joint_states':
+                msg = convert.decode(m.data, m.msgtype)
+                msg.header.stamp.nanosec = 1_500_000_000
+                writer.write(m.topic, convert.encode(msg), m.log_time_ns)
+                writer.write(m.topic, b'\x00\x01\x00\x00\x07', m.log_time_ns)
+    clean = process_bag(src, tmp_path / 'clean', progress=False, rerun=False)
+    summary = process_bag(bag, tmp_path / 'out', progress=False, rerun=False)
+    js = summary.diagnostics['joint_states']
+    assert js['rejected.invalid_stamp'] == 1
+    assert summary.decode_errors == 1  # the 5 bytes: undecodable
+    assert summary.rows == clean.rows and summary.torque_rows == clean.torque_rows

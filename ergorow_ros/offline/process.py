@@ -36,7 +36,7 @@ from ergorow_ros.msgs.markers import DEFAULT_RATE_HZ, MarkerEncoder
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
 from ergorow_ros.msgs.recording import open_recording
 from ergorow_ros.stream import bandwidth_report as bw
-from ergorow_ros.stream.feed import InputCounters, InputQueue
+from ergorow_ros.stream.feed import InputCounters, InputQueue, count_refused
 from ergorow_ros.stream.pipeline import STREAMS, Pipeline, PipelineConfig
 from ergorow_ros.stream.results import Results
 from ergorow_ros.stream.stroke_tracker import StrokeReport, StrokeTracker
@@ -248,15 +248,15 @@ class _Feeder:
 
         The batch decoders give, bit for bit, what rclpy's ``deserialize_message`` and the
         field readers of :mod:`~ergorow_ros.msgs.convert` give message by message
-        (``test/test_process.py``); a message that does not decode, a header nanosec >=
-        1e9 included, is a callback error.
+        (``test/test_process.py``); a message that does not decode is a callback error, a
+        header nanosec >= 1e9 an ``invalid_stamp`` rejection, as in the node
+        (:func:`~ergorow_ros.stream.feed.count_refused`).
         """
         stream = convert.INPUT_SAMPLES[role][0]
         counters = self.counters[stream]
         counters.count_many([None] * len(datas))
         batch = cdr.decode_inputs(role, datas)
-        for _, reason in batch.errors:
-            counters.error(reason)
+        count_refused(self.pipeline, stream, counters, batch.errors, batch.invalid_stamps)
         stamps = batch.stamp_ns
         if batch.keep is not None:
             log_ns = log_ns[batch.keep]

@@ -51,7 +51,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from ergorow_ros.analytics.metrics import StrokeSummary
-from ergorow_ros.errors import ErgorowError, StampError
+from ergorow_ros.errors import ErgorowError
 from ergorow_ros.msgs import cdr, convert
 from ergorow_ros.msgs.markers import MarkerEncoder
 from ergorow_ros.msgs.outputs import EVENT_TOPICS, OUTPUT_TOPICS, encode_results, report_messages
@@ -65,7 +65,7 @@ from ergorow_ros.ros.parameters import (
 )
 from ergorow_ros.ros.signals import StopRequest, ros_session, spin_until_stopped
 from ergorow_ros.stream.bandwidth_report import bag_metadata, estimator_status, windows_now
-from ergorow_ros.stream.feed import InputCounters, InputQueue
+from ergorow_ros.stream.feed import InputCounters, InputQueue, count_refused
 from ergorow_ros.stream.health import Health, OutputCounters
 from ergorow_ros.stream.pipeline import STREAMS, Pipeline, pop_all
 from ergorow_ros.stream.results import Results
@@ -291,11 +291,7 @@ class ErgorowNode(Node):
         counters = self.inputs[stream]
         counters.count_many([i.get('publication_sequence_number') for i in infos])
         batch = cdr.decode_inputs(topic, datas)
-        if batch.invalid_stamps:
-            self.pipeline.reject(stream, StampError.reason, batch.invalid_stamps)
-        for _, reason in batch.errors:
-            if not reason.startswith(StampError.reason):
-                counters.error(reason)
+        count_refused(self.pipeline, stream, counters, batch.errors, batch.invalid_stamps)
         keep = batch.keep
         if self.writer is not None:
             sent = [i.get('source_timestamp') or None for i in infos]

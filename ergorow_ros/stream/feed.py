@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ergorow_ros.errors import StampError
 from ergorow_ros.stream.pipeline import Pipeline
 
 
@@ -74,6 +75,21 @@ class InputCounters:
         """Count ``count`` messages whose handling raised ``err`` (or failed for a reason)."""
         self.callback_errors += count
         self.last_error = err if isinstance(err, str) else f'{type(err).__name__}: {err}'
+
+
+def count_refused(pipeline: Pipeline, stream: str, counters: InputCounters,
+                  errors: Sequence[tuple[int, str]], invalid_stamps: int) -> None:
+    """Count the messages of a decoded batch that were refused (the node and ``process``).
+
+    A header stamp that is not a time (``invalid_stamp``, nanosec >= 1e9) is the pipeline's
+    own rejection (:meth:`Pipeline.reject`); any other reason (undecodable CDR) a callback
+    error of ``counters``.
+    """
+    if invalid_stamps:
+        pipeline.reject(stream, StampError.reason, invalid_stamps)
+    for _, reason in errors:
+        if not reason.startswith(StampError.reason):
+            counters.error(reason)
 
 
 @dataclass
