@@ -2,15 +2,21 @@
 
 Exit codes (docs/cli.md): 0 done, 1 done with problems (listed on stderr), 2 unusable input,
 arguments or output (one line on stderr), 130 interrupted (SIGINT, Ctrl-C), also while the
-subcommand's modules are still being imported, without a traceback.
+subcommand's modules are still being imported, without a traceback. A SIGINT that lands in
+a C extension's initialisation can come out as that library's own error (numpy's
+``ImportError: PyCapsule_Import could not import module "datetime"``), so the entry points
+remember that a SIGINT came (:func:`_interrupt`) and exit with 130 whatever it became.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 import importlib
+import signal
 import sys
+import threading
+from types import FrameType
 
 from ergorow_ros.errors import ErgorowError
 
@@ -60,6 +66,41 @@ def build_parser() -> argparse.ArgumentParser:
 INTERRUPTED = 130
 """Exit code after SIGINT: 128 + the signal number, as a shell reports it."""
 
+_SIGINT_SEEN = threading.Event()
+
+
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    """SIGINT before a command handles it: ``KeyboardInterrupt``, remembered.
+
+    Python's default raises it too; remembered, since a C extension being imported may turn
+    it into an error of its own.
+    """
+    _SIGINT_SEEN.set()
+    raise KeyboardInterrupt
+
+
+def _run(entry: Callable[[], int]) -> int:
+    """``entry()`` with SIGINT remembered; 130 if it was interrupted, whatever it raised.
+
+    The handler is installed from the main thread only (elsewhere Python refuses one) and
+    the previous one is put back afterwards, for callers in the same process.
+    """
+    _SIGINT_SEEN.clear()
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, _interrupt) if main_thread else None
+    try:
+        return entry()
+    except KeyboardInterrupt:  # while importing or running: no traceback
+        return INTERRUPTED
+    except Exception:
+        if _SIGINT_SEEN.is_set():  # the interrupt, turned into a library's import error
+            return INTERRUPTED
+        raise
+    finally:
+        if main_thread:  # None: one installed from C, which Python cannot put back
+            signal.signal(signal.SIGINT, signal.default_int_handler if previous is None
+                          else previous)
+
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ergorow`` console script."""
@@ -68,17 +109,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         build_parser().parse_args(argv)  # help, or a usage error: exits
         return 2
     module, function, _ = COMMANDS[argv[0]]
+    return _run(lambda: _command(argv[0], module, function, argv[1:]))
+
+
+def _command(name: str, module: str, function: str, args: list[str]) -> int:
+    """Import and run one subcommand; an input or output error: one line, status 2."""
     try:
-        return int(getattr(importlib.import_module(module), function)(argv[1:]) or 0)
+        return int(getattr(importlib.import_module(module), function)(args) or 0)
     except ErgorowError as exc:
-        print(f'ergorow {argv[0]}: error: {exc}', file=sys.stderr)
+        print(f'ergorow {name}: error: {exc}', file=sys.stderr)
         return 2
     except OSError as exc:  # a path the command could not read or write
         where = f'{exc.filename}: ' if exc.filename else ''
-        print(f'ergorow {argv[0]}: error: {where}{exc.strerror or exc}', file=sys.stderr)
+        print(f'ergorow {name}: error: {where}{exc.strerror or exc}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # while importing or running: no traceback
-        return INTERRUPTED
 
 
 def node_main() -> int:
@@ -87,11 +131,11 @@ def node_main() -> int:
     It runs :func:`ergorow_ros.ros.node.main`, imported here so that SIGINT while rclpy
     loads exits quietly too (code 130).
     """
-    try:
+    def run() -> int:
         importlib.import_module('ergorow_ros.ros.node').main()
-    except KeyboardInterrupt:
-        return INTERRUPTED
-    return 0
+        return 0
+
+    return _run(run)
 
 
 if __name__ == '__main__':

@@ -80,3 +80,30 @@ def test_a_stop_signal_is_a_request_and_the_context_stays_valid(monkeypatch):
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(1.0)
     assert not rclpy.ok() and signal.getsignal(signal.SIGINT) is before
+
+
+def test_an_interrupt_a_library_turned_into_its_own_error_still_exits_130():
+    """Under load the SIGINT of the test above landed in numpy's C initialisation, which
+    reported it as ``ImportError: PyCapsule_Import could not import module "datetime"``
+    (exit 1 with a traceback). The entry points remember the SIGINT and exit with 130; the
+    same error without a SIGINT still propagates."""
+    import os
+
+    from ergorow_ros import cli
+
+    def interrupted_import():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+        except KeyboardInterrupt:
+            raise ImportError('PyCapsule_Import could not import module "datetime"') from None
+        return 0
+
+    def failing_import():
+        raise ImportError('PyCapsule_Import could not import module "datetime"')
+
+    before = signal.getsignal(signal.SIGINT)
+    assert cli._run(interrupted_import) == cli.INTERRUPTED
+    with pytest.raises(ImportError):
+        cli._run(failing_import)
+    assert signal.getsignal(signal.SIGINT) is before

@@ -45,7 +45,7 @@ class StopRequest:
     def install(self) -> StopRequest:
         """Handle :data:`SIGNALS` here (main thread only, as any Python signal handler)."""
         for sig in SIGNALS:
-            self._previous[sig] = signal.signal(sig, self._handle)
+            self._previous[sig] = _settable(sig, signal.signal(sig, self._handle))
         return self
 
     def restore(self) -> None:
@@ -58,9 +58,15 @@ class StopRequest:
     def _handle(self, signum: int, _frame: FrameType | None) -> None:
         if self.signum is None:
             self.signum = signum
-        previous = self._previous.pop(signum, None)
-        if previous is not None:
-            signal.signal(signum, previous)
+        if signum in self._previous:
+            signal.signal(signum, self._previous.pop(signum))
+
+
+def _settable(sig: int, handler: Callable | int | None) -> Callable | int:
+    """``handler``, or Python's default where it was installed from C (``None``)."""
+    if handler is not None:
+        return handler
+    return signal.default_int_handler if sig == signal.SIGINT else signal.SIG_DFL
 
 
 @contextmanager
