@@ -58,6 +58,7 @@ def test_a_stop_signal_is_a_request_and_the_context_stays_valid(monkeypatch):
     request and raise nothing; rclpy's context is not shut down behind the main thread's back
     (its handlers did that from a thread of their own while the nodes were being destroyed:
     a SIGSEGV after the shutdown summary in CI). A second signal gets the previous handler."""
+    import faulthandler
     import os
 
     import rclpy
@@ -68,6 +69,7 @@ def test_a_stop_signal_is_a_request_and_the_context_stays_valid(monkeypatch):
     before = signal.getsignal(signal.SIGINT)
     with ros_session([]) as stop:
         assert not stop.requested
+        assert faulthandler.is_enabled()  # a crash in C would print the Python stacks
         os.kill(os.getpid(), signal.SIGTERM)
         deadline = time.monotonic() + 0.5  # rclpy's handler shut the context down within ms
         while time.monotonic() < deadline:

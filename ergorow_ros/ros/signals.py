@@ -11,12 +11,15 @@ handler, and :class:`StopRequest` turns the first SIGINT or SIGTERM into a flag 
 spin loop (:func:`spin_until_stopped`) reads at its next wake-up. The main thread then
 destroys its nodes while the context is valid, and only then shuts rclpy down. The first
 signal also puts the previous handler back, so a second one ends a stuck shutdown at once.
+A session also enables :mod:`faulthandler`: should a C library crash the process all the
+same, stderr gets the Python stack of every thread.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+import faulthandler
 import signal
 import time
 from types import FrameType
@@ -75,6 +78,10 @@ def ros_session(args: Sequence[str] | None = None) -> Iterator[StopRequest]:
 
     The body destroys its nodes (in a ``finally``) before the session shuts rclpy down.
     """
+    try:
+        faulthandler.enable()
+    except (OSError, ValueError, RuntimeError):  # a stderr without a file descriptor
+        pass
     stop = StopRequest().install()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
