@@ -126,11 +126,10 @@ def relay_main() -> None:
     """The baseline: every input message of /erg1 republished raw, default executor."""
     from geometry_msgs.msg import WrenchStamped
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from ergorow_ros.ros.signals import ros_session, spin_until_stopped
+    from ergorow_ros.ros.signals import ros_session, spin
 
     with ros_session() as stop:  # SIGINT from the driver: a clean stop, as the node's
         node = rclpy.create_node('bench_relay', namespace='/erg1')
@@ -139,12 +138,9 @@ def relay_main() -> None:
             msgtype = JointState if topic == 'joint_states' else WrenchStamped
             pub = node.create_publisher(msgtype, f'relayed/{topic}', 10)
             node.create_subscription(msgtype, topic, pub.publish, qos, raw=True)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
         try:
-            spin_until_stopped(executor, stop)
+            spin([node], stop)
         finally:
-            executor.shutdown()
             node.destroy_node()
 
 

@@ -24,7 +24,7 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
@@ -41,7 +41,7 @@ from ergorow_ros.msgs.crew import (
 from ergorow_ros.offline.commands import add_pipeline_options
 from ergorow_ros.offline.crew import add_crew_options, crew_config, run_crew_offline
 from ergorow_ros.ros.node_sinks import run_path
-from ergorow_ros.ros.signals import ros_session, spin_until_stopped
+from ergorow_ros.ros.signals import ros_session, spin
 from ergorow_ros.topics import CREW_STROKES
 from ergorow_ros.viz.crew_view import CrewView
 
@@ -220,12 +220,7 @@ def main(args: Sequence[str] | None = None) -> int:
                             rerun_mode=opts.rerun, rerun_path=opts.rerun_path,
                             rerun_url=opts.rerun_url, rerun_port=opts.rerun_port,
                             depth=opts.depth)
-            executor = SingleThreadedExecutor(context=node.context)
-            executor.add_node(node)
-            try:
-                spin_until_stopped(executor, stop)
-            finally:
-                executor.shutdown()
+            spin([node], stop)
         except ExternalShutdownException:
             pass
         finally:

@@ -40,7 +40,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -63,7 +63,7 @@ from ergorow_ros.ros.parameters import (
     unknown_parameters,
     validate,
 )
-from ergorow_ros.ros.signals import StopRequest, ros_session, spin_until_stopped
+from ergorow_ros.ros.signals import StopRequest, ros_session, spin
 from ergorow_ros.stream.bandwidth_report import bag_metadata, estimator_status, windows_now
 from ergorow_ros.stream.feed import InputCounters, InputQueue, count_refused
 from ergorow_ros.stream.health import Health, OutputCounters
@@ -544,20 +544,16 @@ def step_all(nodes: Sequence[ErgorowNode]) -> None:
         node.publish_results(res, started)
 
 
-def spin_nodes(nodes: Sequence[Node], stop: StopRequest,
-               executor: Executor | None = None) -> None:
-    """Spin ``nodes`` (ergometer nodes, a crew node, ...) behind one executor until ``stop``.
+def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None,
+               stop: StopRequest | None = None) -> None:
+    """Spin ``nodes`` (ergometer nodes, a crew node, ...) behind one executor until shutdown.
 
     The executor (default a :class:`SingleThreadedExecutor` of the nodes' context) wakes
     for the nodes' timers only: their inputs are taken in each step (:class:`TakenGroup`).
+    ``stop``: the :func:`~ergorow_ros.ros.signals.ros_session`'s request, if any
+    (:func:`~ergorow_ros.ros.signals.spin`).
     """
-    executor = executor or SingleThreadedExecutor(context=nodes[0].context)
-    for node in nodes:
-        executor.add_node(node)
-    try:
-        spin_until_stopped(executor, stop)
-    finally:
-        executor.shutdown()
+    spin(nodes, stop, executor=executor)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -584,7 +580,7 @@ def main(args: Sequence[str] | None = None) -> None:
         nodes: list[ErgorowNode] = []
         try:
             nodes = build_nodes(options.ergometers.split(','))
-            spin_nodes(nodes, stop)
+            spin_nodes(nodes, stop=stop)
         except ExternalShutdownException:
             pass
         finally:

@@ -23,7 +23,7 @@ import sys
 import time
 
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from ergorow_ros.bag import BagWriter
@@ -32,7 +32,7 @@ from ergorow_ros.errors import ErgorowError, ParameterError
 from ergorow_ros.ros.node_sinks import run_path
 from ergorow_ros.ros.rclpy_qos import from_rclpy, subscription_qos
 from ergorow_ros.ros.replay import message_class, split_ros_args
-from ergorow_ros.ros.signals import StopRequest, ros_session, spin_until_stopped
+from ergorow_ros.ros.signals import StopRequest, ros_session, spin
 
 NODE_NAME = 'ergorow_record'
 DEFAULT_EXCLUDED = ('/rosout', '/parameter_events')
@@ -202,14 +202,8 @@ def _options(argv: Sequence[str]) -> argparse.Namespace:
 
 def record(recorder: BagRecorder, duration_s: float | None, stop: StopRequest) -> None:
     """Spin ``recorder`` until ``stop`` (a signal) or ``duration_s`` of wall time."""
-    executor = SingleThreadedExecutor(context=recorder.context)
-    executor.add_node(recorder)
-    deadline = None if duration_s is None else time.monotonic() + duration_s
-    try:
-        spin_until_stopped(executor, stop, deadline)
-    finally:
-        executor.remove_node(recorder)
-        executor.shutdown()
+    spin([recorder], stop, deadline=None if duration_s is None
+         else time.monotonic() + duration_s)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -8,7 +8,7 @@ fails to reach ``/rosout`` ("publisher's context is invalid") on every Ctrl-C.
 
 The ergorow programs start rclpy through :func:`ros_session` instead: rclpy installs no
 handler, and :class:`StopRequest` turns the first SIGINT or SIGTERM into a flag that the
-spin loop (:func:`spin_until_stopped`) reads at its next wake-up. The main thread then
+spin loop (:func:`spin`) reads at its next wake-up. The main thread then
 destroys its nodes while the context is valid, and only then shuts rclpy down. The first
 signal also puts the previous handler back, so a second one ends a stuck shutdown at once.
 A session also enables :mod:`faulthandler`: should a C library crash the process all the
@@ -25,7 +25,8 @@ import time
 from types import FrameType
 
 import rclpy
-from rclpy.executors import Executor
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -91,12 +92,20 @@ def ros_session(args: Sequence[str] | None = None) -> Iterator[StopRequest]:
         stop.restore()
 
 
-def spin_until_stopped(executor: Executor, stop: StopRequest,
-                       deadline: float | None = None) -> None:
-    """Spin ``executor`` until a stop request, the context's shutdown or ``deadline``.
+def spin(nodes: Sequence[Node], stop: StopRequest | None = None, *,
+         executor: Executor | None = None, deadline: float | None = None) -> None:
+    """Spin ``nodes`` behind one executor until a stop request, shutdown or ``deadline``.
 
-    ``deadline`` is a ``time.monotonic()`` time (None: none).
+    ``executor`` (default a :class:`SingleThreadedExecutor` of the nodes' context) is shut
+    down at the end. ``stop``: the session's request (None: only the context's shutdown ends
+    it). ``deadline``: a ``time.monotonic()`` time (None: none).
     """
-    while (not stop.requested and executor.context.ok()
-           and (deadline is None or time.monotonic() < deadline)):
-        executor.spin_once(timeout_sec=WAKE_S)
+    executor = executor or SingleThreadedExecutor(context=nodes[0].context)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while ((stop is None or not stop.requested) and executor.context.ok()
+               and (deadline is None or time.monotonic() < deadline)):
+            executor.spin_once(timeout_sec=WAKE_S)
+    finally:
+        executor.shutdown()
