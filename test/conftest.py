@@ -13,9 +13,32 @@ set ``OFF`` for their own contexts. A session started with another profile file 
 import os
 from pathlib import Path
 
+import pytest
+
 LOOPBACK_PROFILE = Path(__file__).resolve().parents[1] / 'config' / 'fastdds_localhost.xml'
 
 if os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(LOOPBACK_PROFILE)) == str(
         LOOPBACK_PROFILE):
     os.environ['FASTDDS_DEFAULT_PROFILES_FILE'] = str(LOOPBACK_PROFILE)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
+
+
+@pytest.fixture
+def context(monkeypatch):
+    """A private rclpy context with discovery OFF (nodes in this process only)."""
+    import rclpy
+
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def domain(monkeypatch):
+    """(context, processes) on this machine's loopback (``ros_helpers.localhost_domain``)."""
+    from ros_helpers import localhost_domain
+
+    with localhost_domain(monkeypatch) as ctx_and_procs:
+        yield ctx_and_procs

@@ -217,12 +217,11 @@ def _spin_until(ex, done, what, procs, timeout_s=60.0):
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_crew_node_across_processes_equals_the_offline_crew(crews, tmp_path, monkeypatch):
+def test_crew_node_across_processes_equals_the_offline_crew(crews, tmp_path, domain):
     """A replay process publishes the ergometers' recorded strokes (under a namespace of
     this test), an ``ergorow crew`` node process matches them; what it publishes and records
     equals the offline crew of the same strokes; after SIGTERM its bag is complete."""
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    monkeypatch.setenv('AMENT_PREFIX_PATH', str(BIN.parent))
+    ctx, procs = domain
     run = crews['b']['runs']['stroke']
     names = [r.name for r in run.rowers]
     ns = f'/crewtest{os.getpid()}'
@@ -231,44 +230,34 @@ def test_crew_node_across_processes_equals_the_offline_crew(crews, tmp_path, mon
     strokes = {r.name: r.summaries for r in run.rowers}
     live = sum(len(matcher.push(n, s)) for n, s in arrival_order(strokes, names))
     assert live >= len(run.strokes) - 1
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    procs = []
-    try:
-        probe = rclpy.create_node('crew_probe', context=ctx)
-        got = []
-        probe.create_subscription(DiagnosticArray, f'{ns}/crew/strokes', got.append,
-                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
-                                  raw=True)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(probe)
-        node = subprocess.Popen(
-            [str(BIN / 'ergorow'), 'crew', '--ergometers', *(f'{ns}{n}' for n in names),
-             '--record', str(tmp_path / 'node_bag'), '--ros-args', '-r', f'__ns:={ns}'],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-        procs.append(node)
-        _spin_until(ex, lambda: all(probe.count_subscribers(f'{ns}{n}/strokes') == 1
-                                    for n in names)
-                    and probe.count_publishers(f'{ns}/crew/strokes') == 1,
-                    lambda: 'the crew node', procs)
-        remaps = [a for n in names for a in ('--remap', f'{n}/strokes:={ns}{n}/strokes')]
-        replay = subprocess.Popen(
-            [sys.executable, '-m', 'ergorow_ros.ros.replay', str(run.bag), '--rate', '10',
-             '--topics', *(f'{n}/strokes' for n in names), *remaps,
-             '--wait-for-subscribers', '1'],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-        procs.append(replay)
-        _spin_until(ex, lambda: len(got) == live,
-                    lambda: f'{live} crew strokes (got {len(got)})', [node])
-        assert replay.wait(timeout=30) == 0, replay.stdout.read().decode()
-        node.send_signal(signal.SIGTERM)   # SIGINT: the same shutdown (docs/crew.md)
-        assert node.wait(timeout=20) == 0, node.stdout.read().decode()
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=10)
-        rclpy.try_shutdown(context=ctx)
+    probe = rclpy.create_node('crew_probe', context=ctx)
+    got = []
+    probe.create_subscription(DiagnosticArray, f'{ns}/crew/strokes', got.append,
+                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+                              raw=True)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(probe)
+    node = subprocess.Popen(
+        [str(BIN / 'ergorow'), 'crew', '--ergometers', *(f'{ns}{n}' for n in names),
+         '--record', str(tmp_path / 'node_bag'), '--ros-args', '-r', f'__ns:={ns}'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    procs.append(node)
+    _spin_until(ex, lambda: all(probe.count_subscribers(f'{ns}{n}/strokes') == 1
+                                for n in names)
+                and probe.count_publishers(f'{ns}/crew/strokes') == 1,
+                lambda: 'the crew node', procs)
+    remaps = [a for n in names for a in ('--remap', f'{n}/strokes:={ns}{n}/strokes')]
+    replay = subprocess.Popen(
+        [sys.executable, '-m', 'ergorow_ros.ros.replay', str(run.bag), '--rate', '10',
+         '--topics', *(f'{n}/strokes' for n in names), *remaps,
+         '--wait-for-subscribers', '1'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    procs.append(replay)
+    _spin_until(ex, lambda: len(got) == live,
+                lambda: f'{live} crew strokes (got {len(got)})', [node])
+    assert replay.wait(timeout=30) == 0, replay.stdout.read().decode()
+    node.send_signal(signal.SIGTERM)   # SIGINT: the same shutdown (docs/crew.md)
+    assert node.wait(timeout=20) == 0, node.stdout.read().decode()
     offline = [crew_values(m.data) for m in BagReader(run.bag).messages(['/crew/strokes'])]
 
     def offline_names(values):   # the node's rowers are /crewtest<pid>/erg1, ...

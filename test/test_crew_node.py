@@ -50,15 +50,6 @@ SESSION = {r: [summary(k, o, 650.0 + 40 * j + k) for k in range(5) if (r, k) != 
            for j, (r, o) in enumerate(OFFSETS_MS.items())}
 
 
-@pytest.fixture
-def context(monkeypatch):
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def _spin_until(ex, done, what, timeout_s=20.0):
     deadline = time.monotonic() + timeout_s
     while not done():

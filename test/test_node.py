@@ -44,7 +44,6 @@ from ros_helpers import (
     TOPIC,
     Event,
     events_from_bag,
-    localhost_domain,
     offline,
     scenario_events,
     spin_until,
@@ -67,15 +66,6 @@ BASE = {'qos.reliable_inputs': True, 'qos.depth': 1000, 'qos.output_depth': 1000
 
 def stamp_ns(msg):
     return convert.stamp_to_ns(msg.header.stamp)
-
-
-@pytest.fixture
-def context(monkeypatch):
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'OFF')
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 class Harness:
@@ -577,12 +567,6 @@ def test_help_and_docs_list_every_parameter(capsys):
 
 
 # ---------------------------------------------------------------- across processes
-
-@pytest.fixture
-def domain(monkeypatch):
-    with localhost_domain(monkeypatch) as ctx_and_procs:
-        yield ctx_and_procs
-
 
 def start_node(procs, name, bag, *extra):
     return start(procs, [str(BIN / 'ergorow_node'), '--ros-args', '-r', f'__node:={name}',

@@ -26,18 +26,12 @@ from ergorow_ros.ros.rclpy_qos import from_rclpy, subscription_qos
 from ergorow_ros.ros.record import TopicSelection, run_record
 
 sys.path.insert(0, str(Path(__file__).parent))
-from ros_helpers import BIN, localhost_domain, scenario_events, start, stop
+from ros_helpers import BIN, scenario_events, start, stop
 
 pytestmark = pytest.mark.ros
 
 TOPICS = {'joint_states': ('/erg1/joint_states', 'sensor_msgs/msg/JointState', SENSOR_DATA),
           'handle': ('/erg1/handle/wrench', 'geometry_msgs/msg/WrenchStamped', RELIABLE)}
-
-
-@pytest.fixture
-def domain(monkeypatch):
-    with localhost_domain(monkeypatch) as ctx_and_procs:
-        yield ctx_and_procs
 
 
 @pytest.fixture(scope='module')

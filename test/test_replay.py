@@ -36,7 +36,7 @@ from ergorow_ros.ros.replay import (
 )
 
 sys.path.insert(0, str(Path(__file__).parent))
-from ros_helpers import localhost_domain, scenario_events, spin_until, start, stop
+from ros_helpers import scenario_events, spin_until, start, stop
 
 pytestmark = pytest.mark.ros
 
@@ -48,12 +48,6 @@ TYPES = {'/joint_states': ('sensor_msgs/msg/JointState', JointState),
 TOPIC = {'joint_states': '/joint_states', 'handle': '/handle/wrench', 'seat': '/seat/wrench'}
 RECORDED_QOS = {'/joint_states': RELIABLE, '/handle/wrench': SENSOR_DATA,
                 '/seat/wrench': RELIABLE}
-
-
-@pytest.fixture
-def domain(monkeypatch):
-    with localhost_domain(monkeypatch) as ctx_and_procs:
-        yield ctx_and_procs
 
 
 @pytest.fixture(scope='module')
