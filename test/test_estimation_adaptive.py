@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from ergorow_ros.errors import ParameterError
-from ergorow_ros.estimation import adaptive, bandwidth, kernels
+from ergorow_ros.estimation import adaptive, bandwidth, kernels, localpoly
 from ergorow_ros.estimation.adaptive import AdaptiveFilter, BandwidthTracker
 from ergorow_ros.estimation.config import LocalPolyFilter
 from ergorow_ros.estimation.localpoly import estimate
@@ -343,6 +343,54 @@ def test_weighted_fits_reproduce_polynomials_and_match_a_slow_reference():
                 want = np.polynomial.polynomial.polyder(c, d)[0] if d else c[0]
                 np.testing.assert_allclose(got[d][i, 0], want, rtol=1e-8, atol=1e-8,
                                            err_msg=f'order={order} lag={lag} d={d}')
+
+
+def test_a_live_step_reuses_weighted_fit_weights_and_keeps_the_block_routes_results():
+    """A few stamps per call (a live step) take the remembered-weights route of
+    ``fit_windows_each``: on a steady clock the second step of the same layouts solves
+    nothing new, and every route gives the weighted least-squares fit (a slow reference per
+    window, numpy's ``polyfit``) within the rounding of a fit of its size."""
+    rng = np.random.default_rng(21)
+    period = 1_000_000                                             # 1 kHz, steady
+    t = T0 + period * np.arange(3000, dtype=np.int64)
+    sec = (t - t[0]) * 1e-9
+    x = np.stack([np.sin(2 * np.pi * 1.3 * sec), np.cos(2 * np.pi * 0.7 * sec)], 1)
+    x += 1e-3 * rng.normal(size=x.shape)
+    seg = np.full(t.shape, t[0])
+    windows = np.array([141_421_356, 317_480_210, 224_492_410])
+    lag = 60_000_000
+    localpoly._WEIGHTS_EACH.clear()
+
+    def step(k):
+        te = t[k:k + 4].repeat(3)                                  # 4 stamps x 3 windows
+        w = np.tile(windows, 4)
+        return te, w, np.array(localpoly.fit_windows_each(t, x, seg, te, w, np.full(12, lag),
+                                                          3, 'triweight'))
+
+    te, w, first = step(1000)
+    solved = len(localpoly._WEIGHTS_EACH)
+    assert solved == 3                   # one layout per window: the four stamps share it
+    _, _, again = step(1500)
+    assert len(localpoly._WEIGHTS_EACH) == solved                 # nothing new solved
+    localpoly._WEIGHTS_EACH.clear()
+    saved = localpoly._CACHED_WINDOWS, localpoly._HIT_RATE_EACH[0]
+    localpoly._CACHED_WINDOWS, localpoly._HIT_RATE_EACH[0] = -1, 0.0   # the block route
+    try:
+        _, _, block = step(1500)
+    finally:
+        localpoly._CACHED_WINDOWS, localpoly._HIT_RATE_EACH[0] = saved
+    # the rounding of a cubic fit of the widest window's 318 samples of unit-size data
+    bound = localpoly_atol(LocalPolyFilter(0.3175, 3, 0.06, 'triweight'), 1000.0, 1.0, 0.0)
+    for d in range(3):
+        np.testing.assert_allclose(again[d], block[d], rtol=0, atol=bound[d])
+    for i, (te_i, w_i) in enumerate(zip(te, w, strict=True)):
+        sel = (t >= te_i + lag - w_i) & (t <= te_i + lag)
+        tau = (t[sel] - te_i) * 1e-9
+        kw = kernels.kernel_weights(tau / ((w_i - lag) * 1e-9), 'triweight')
+        for ch in range(2):
+            c = np.polynomial.polynomial.polyfit(tau, x[sel, ch], 3, w=np.sqrt(kw))
+            for d, want in enumerate((c[0], c[1], 2 * c[2])):
+                assert abs(first[d][i, ch] - want) <= bound[d], (i, ch, d)
 
 
 def test_settings_are_checked():

@@ -223,11 +223,13 @@ def test_looped_replay_memory_stays_flat(strokes4, max_history):
     tracemalloc.start()
     try:
         replay(msgs, 2, 500_000_000, pipe, tracker)      # warm up: caches, first epochs
-        localpoly._WEIGHTS.clear()  # the fit-weight memo: bounded (_CACHE_SIZE), not state
+        localpoly._WEIGHTS.clear()  # the fit-weight memos: bounded (_CACHE_SIZE), not state
+        localpoly._WEIGHTS_EACH.clear()
         gc.collect()
         before = tracemalloc.get_traced_memory()[0]
         n_rows = len(replay(msgs, 4, 500_000_000, pipe, tracker)[2])  # the same state later
         localpoly._WEIGHTS.clear()
+        localpoly._WEIGHTS_EACH.clear()
         gc.collect()
         grown = tracemalloc.get_traced_memory()[0] - before
     finally:

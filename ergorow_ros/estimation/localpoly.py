@@ -47,6 +47,11 @@ _CACHE_SIZE = 512
 _WEIGHTS: dict[bytes, np.ndarray] = {}
 """Weights (3, m) per window layout: the stamps relative to the evaluation stamp, the half
 window and the order (see :func:`_polyfit_cached`)."""
+_HIT_RATE_EACH = [1.0]
+""":data:`_HIT_RATE` of the weighted fits of :func:`fit_windows_each`."""
+_WEIGHTS_EACH: dict[bytes, np.ndarray] = {}
+"""Weighted-fit weights (3, m) per window layout, width, look-ahead, order and kernel (see
+:func:`_weighted_cached`)."""
 
 
 def as_stamps(t_ns: ArrayLike, name: str = 't_ns') -> np.ndarray:
@@ -287,18 +292,16 @@ def _polyfit_weighted(t_ns: np.ndarray, x: np.ndarray, lo: np.ndarray, count: np
     return out
 
 
-def _weighted_block(tau: np.ndarray, mask: np.ndarray, xw: np.ndarray,
-                    to_kernel: float | np.ndarray, p: int, kernel: str) -> np.ndarray:
-    r"""(3, b, C) unscaled coefficients c0, c1, c2 of the weighted fits of one block.
+def _weighted_system(tau: np.ndarray, mask: np.ndarray, to_kernel: float | np.ndarray,
+                     p: int, kernel: str) -> tuple[np.ndarray, np.ndarray]:
+    r"""The normal equations of a block of weighted fits: ``A`` (b, p+1, p+1), ``P`` (b, p+1, l).
 
-    The normal equations :math:`(V^T K V) c = V^T K x` with ``V`` in the scaled time
-    ``tau`` (|tau| <= 2 and ``p <= 5``: well conditioned, and a weighted fit is smooth in
-    its data). :math:`V^T K V` is the Hankel matrix of the weighted moments
+    :math:`V^T K V = A` is the Hankel matrix of the weighted moments
     :math:`S_k = \sum_i w_i \tau_i^k`, :math:`k = 0 .. 2p`, so it takes ``2p`` products
     and sums per sample instead of a :math:`(p + 1)^2` matrix product; the rows
-    :math:`w \tau^k` (:math:`k \le p`) also give :math:`V^T K x`. The powers of tau by
-    repeated multiplication (``tau ** k`` costs a ``pow`` per element). ``to_kernel``
-    scales tau to the kernel's argument: a number, or (b, 1) per fit.
+    :math:`P_k = w \tau^k` (:math:`k \le p`) also give :math:`V^T K x = P x`. The powers
+    of tau by repeated multiplication (``tau ** k`` costs a ``pow`` per element).
+    ``to_kernel`` scales tau to the kernel's argument: a number, or (b, 1) per fit.
     """
     weight = kernel_weights(tau * to_kernel, kernel) * mask
     b = tau.shape[0]
@@ -312,7 +315,18 @@ def _weighted_block(tau: np.ndarray, mask: np.ndarray, xw: np.ndarray,
     for k in range(p + 1, 2 * p + 1):
         power = power * tau
         S[:, k] = power.sum(axis=1)
-    A = S[:, np.arange(p + 1)[:, None] + np.arange(p + 1)]         # (b, p + 1, p + 1)
+    return S[:, np.arange(p + 1)[:, None] + np.arange(p + 1)], P
+
+
+def _weighted_block(tau: np.ndarray, mask: np.ndarray, xw: np.ndarray,
+                    to_kernel: float | np.ndarray, p: int, kernel: str) -> np.ndarray:
+    r"""(3, b, C) unscaled coefficients c0, c1, c2 of the weighted fits of one block.
+
+    Solves the normal equations :math:`(V^T K V) c = V^T K x` of :func:`_weighted_system`
+    with ``V`` in the scaled time ``tau`` (|tau| <= 2 and ``p <= 5``: well conditioned, and
+    a weighted fit is smooth in its data).
+    """
+    A, P = _weighted_system(tau, mask, to_kernel, p, kernel)
     coef = np.linalg.solve(A, P @ xw)                              # (b, p + 1, C)
     return np.moveaxis(coef[:, :3], 1, 0)
 
@@ -327,7 +341,8 @@ def fit_windows_each(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarr
     ``kernel`` is a weighted kernel (the normal-equation path of weighted fits). One call
     serves every window an adaptive estimator uses, so its cost per call does not grow with
     the number of windows. Problems are blocked by their sample count (sorted), so narrow
-    and wide windows are not padded to one width.
+    and wide windows are not padded to one width; calls with few stamps (a live step) look
+    their weights up instead (:func:`_weighted_cached`, the rule of :data:`_CACHED_WINDOWS`).
     """
     n_eval, n_ch = t_eval_ns.shape[0], x.shape[1]
     out = np.full((3, n_eval, n_ch), np.nan)
@@ -338,11 +353,16 @@ def fit_windows_each(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarr
     if todo.size == 0:
         return out[0], out[1], out[2]
     count = hi - lo
-    todo = todo[np.argsort(count[todo], kind='stable')]
     h_ns = window_ns / 2
     h_s = h_ns * 1e-9
     to_kernel = h_ns / (window_ns - lag_ns)
     scale = np.stack([np.ones(n_eval), 1.0 / h_s, 2.0 / h_s**2])      # (3, M)
+    if todo.size <= _CACHED_WINDOWS or _HIT_RATE_EACH[0] > 0.5:
+        out[:, todo] = _weighted_cached(t_ns, x, lo[todo], count[todo], t_eval_ns[todo],
+                                        window_ns[todo], lag_ns[todo], p, kernel)
+        out[:, todo] *= scale[:, todo][..., None]
+        return out[0], out[1], out[2]
+    todo = todo[np.argsort(count[todo], kind='stable')]
 
     i = 0
     while i < todo.size:
@@ -371,6 +391,49 @@ def fit_windows_each(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarr
         out[:, block] = _weighted_block(tau, mask, x_win, to_kernel[block][:, None], p,
                                         kernel) * scale[:, block][..., None]
     return out[0], out[1], out[2]
+
+
+def _weighted_cached(t_ns: np.ndarray, x: np.ndarray, lo: np.ndarray, count: np.ndarray,
+                     t_eval_ns: np.ndarray, window_ns: np.ndarray, lag_ns: np.ndarray,
+                     p: int, kernel: str) -> np.ndarray:
+    """(3, M, C) unscaled c0, c1, c2 of :func:`fit_windows_each`'s fits, weights remembered.
+
+    The weighted fit is linear in the data, ``c = G x`` with ``G`` the first three rows of
+    :math:`(V^T K V)^{-1} V^T K` (:func:`_weighted_system`); ``G`` depends only on the
+    window's stamps relative to its evaluation stamp, its width, look-ahead, order and
+    kernel, so a live step on sensors with a steady clock looks it up instead of building
+    and solving the normal equations (as :func:`_polyfit_cached` does for uniform fits).
+    The results agree with the block route to rounding (``G`` is solved for, then applied).
+    """
+    tail = bytes([p]) + kernel.encode()
+    his = (lo + count).tolist()
+    keys = [(t_ns[a:b] - t).tobytes() + w.tobytes() + g.tobytes() + tail
+            for a, b, t, w, g in zip(lo.tolist(), his, t_eval_ns, window_ns, lag_ns,
+                                     strict=True)]
+    found = [_WEIGHTS_EACH.get(k) for k in keys]
+    missing = [i for i, g in enumerate(found) if g is None]
+    _HIT_RATE_EACH[0] = 0.8 * _HIT_RATE_EACH[0] + 0.2 * (1.0 - len(missing) / len(keys))
+    if missing:
+        if len(_WEIGHTS_EACH) + len(missing) > _CACHE_SIZE:
+            _WEIGHTS_EACH.clear()
+        for size in {int(count[i]) for i in missing}:  # one length per solve: no padding
+            m = np.asarray([i for i in missing if count[i] == size])
+            h = window_ns[m] / 2
+            tau = (t_ns[lo[m][:, None] + np.arange(size)] - t_eval_ns[m][:, None]) / h[:, None]
+            A, P = _weighted_system(tau, np.ones(tau.shape, bool),
+                                    (h / (window_ns[m] - lag_ns[m]))[:, None], p, kernel)
+            G = np.linalg.solve(A, P)[:, :3]                       # (b, 3, size)
+            keep = len(missing) <= _CACHE_SIZE    # a large miss (a new stream) is not kept
+            for row, i in enumerate(m.tolist()):
+                found[i] = G[row]
+                if keep:
+                    _WEIGHTS_EACH[keys[i]] = G[row].copy()
+    out = np.empty((3, lo.shape[0], x.shape[1]))
+    for size in set(count.tolist()):
+        m = np.flatnonzero(count == size)
+        windows = x[lo[m][:, None] + np.arange(size)]              # (b, size, C)
+        out[:, m] = _apply(np.stack([found[i] for i in m.tolist()]), windows)
+    return out
 
 
 def estimate(t_ns: ArrayLike, x: ArrayLike, t_eval_ns: ArrayLike,
