@@ -8,6 +8,7 @@ estimates as one push, gaps and resets, and that the fixed settings are unchange
 """
 
 import doctest
+import math
 from pathlib import Path
 import sys
 
@@ -391,6 +392,98 @@ def test_a_live_step_reuses_weighted_fit_weights_and_keeps_the_block_routes_resu
             c = np.polynomial.polynomial.polyfit(tau, x[sel, ch], 3, w=np.sqrt(kw))
             for d, want in enumerate((c[0], c[1], 2 * c[2])):
                 assert abs(first[d][i, ch] - want) <= bound[d], (i, ch, d)
+
+
+@pytest.mark.parametrize('filt', [AdaptiveFilter(), AdaptiveFilter.offline()],
+                         ids=['live', 'offline'])
+def test_updates_wait_for_the_first_estimate_that_needs_them(filt):
+    """An update is computed when a stamp it applies to is estimated, or when the caller
+    asks (a node after publishing): the windows are the same either way, every update is
+    recorded once, and live no estimate before the update's stamp computes it."""
+    rng = np.random.default_rng(22)
+    t = stamps(rng, 30.0)
+    x = np.stack([rowing_like(t, 6), rowing_like(t, 10, seed=1)], 1)
+    x += np.radians(0.1) * rng.normal(size=x.shape)
+    seg = np.full(t.shape, t[0])
+    eager = BandwidthTracker(filt, ['a', 'b'], 2)
+    lazy = BandwidthTracker(filt, ['a', 'b'], 2)
+    got = {id(eager): [], id(lazy): []}
+    for lo in range(0, t.shape[0], 7):
+        for tracker in (eager, lazy):
+            tracker.observe(t[lo:lo + 7], x[lo:lo + 7], seg[lo:lo + 7])
+        eager.run_pending()
+        assert eager.pending == 0
+        ask = t[max(lo - 40, 0):lo + 1]                      # stamps a lag behind the data
+        for tracker in (eager, lazy):
+            got[id(tracker)].append(tracker.coordinates(ask))
+    np.testing.assert_array_equal(np.concatenate(got[id(lazy)]), np.concatenate(got[id(eager)]))
+    assert [u.stamp_ns for u in lazy.pop_updates()] == [u.stamp_ns for u in eager.pop_updates()]
+    if filt.lookahead_s == 0:
+        # the data has just passed an update's stamp u: estimates before u leave it pending
+        fresh = BandwidthTracker(filt, ['a', 'b'], 2)
+        u = T0 + 12 * round(filt.update_s * 1e9)
+        k = int(np.searchsorted(t, u, side='right')) + 1
+        fresh.observe(t[:k], x[:k], seg[:k])
+        assert fresh.pending >= 1
+        fresh.coordinates(t[k - 20:k - 2])
+        assert fresh.pending >= 1
+        fresh.coordinates(t[k - 1:k])                        # a stamp after u needs it
+        assert fresh.pending == 0
+
+
+def test_a_pipeline_that_updates_after_each_pop_gives_the_same_rows():
+    """What a node does (the window updates after publishing) changes no result."""
+    s = synthesize(SynthConfig(strokes=6, seed=23))
+    out = []
+    for idle in (False, True):
+        pipe = Pipeline(PipelineConfig.adaptive())
+        rows, pending = [], 0
+        step = 4_000_000_000 // 200                          # 20 ms of each stream
+        for k in range(0, int((s.joint_stamp_ns[-1] - s.joint_stamp_ns[0]) // step) + 1):
+            lo, hi = s.joint_stamp_ns[0] + k * step, s.joint_stamp_ns[0] + (k + 1) * step
+            j = (s.joint_stamp_ns >= lo) & (s.joint_stamp_ns < hi)
+            h = (s.handle_stamp_ns >= lo) & (s.handle_stamp_ns < hi)
+            e = (s.seat_stamp_ns >= lo) & (s.seat_stamp_ns < hi)
+            pipe.push_joint_states(s.joint_stamp_ns[j], s.joint_names, s.joint_position[j])
+            zh, zs = np.zeros(h.sum()), np.zeros(e.sum())
+            pipe.push_handle(s.handle_stamp_ns[h], 'ergometer',
+                             np.stack([zh, s.handle_fy[h], s.handle_fz[h]], 1))
+            pipe.push_seat(s.seat_stamp_ns[e], 'ergometer', np.stack([zs, zs, s.seat_fz[e]], 1))
+            rows.append(pipe.pop())
+            pending += sum(t.pending for t in pipe._sync.trackers.values())
+            if idle:
+                pipe.run_pending_updates()
+        rows.append(pipe.flush())
+        out.append((np.concatenate([r.stamp_ns for r in rows]),
+                    np.concatenate([r.torques for r in rows]), pending))
+    assert out[0][2] > 0                                    # pops did leave updates pending
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])
+
+
+def test_noise_gains_are_the_sum_of_squared_least_squares_weights():
+    """The batched noise gains against each window and phase fitted on its own with numpy's
+    weighted least squares (``lstsq``): the estimator's weights are the rows of the
+    pseudo-inverse, and their sum of squares is the gain. rel 1e-9: the batched route
+    solves the normal equations in tau / h (|tau / h| <= 2, condition about 1e3, squared
+    1e6, times eps: 1e-10 at worst), the reference an SVD in seconds."""
+    for period, deriv, kernel in ((0.005, 2, 'triweight'), (0.001, 0, 'triweight'),
+                                  (0.004, 1, 'uniform')):
+        windows, lags = np.array([0.05, 0.2, 0.8]), np.array([0.025, 0.06, 0.06])
+        got = kernels.noise_gains(period, windows, lags, 3, deriv, kernel, phases=4)
+        for g, (w, lag) in enumerate(zip(windows, lags, strict=True)):
+            gains = []
+            for phase in np.arange(4) / 4:
+                i = np.arange(np.ceil((lag - w) / period + phase - 1e-9),
+                              np.floor(lag / period + phase + 1e-9) + 1)
+                tau = (i - phase) * period
+                kw = kernels.kernel_weights(tau / (w - lag), kernel)
+                V = tau[:, None] ** np.arange(4)
+                pinv = np.linalg.pinv(np.sqrt(kw)[:, None] * V) * np.sqrt(kw)   # (4, n)
+                weights = pinv[deriv] * math.factorial(deriv)
+                gains.append(weights @ weights)
+            assert got[g] == pytest.approx(np.mean(gains), rel=1e-9), (period, deriv, g)
+    assert kernels.noise_gains(0.05, [0.1], [0.05], 3, 2)[0] == np.inf   # 3 samples: no fit
 
 
 def test_settings_are_checked():

@@ -31,6 +31,12 @@ estimate at ``t`` is final once its window is (at ``t + lag``), which is after e
 at or before ``t``. Offline (``lookahead_s > 0``, zero-phase windows) updates are back-dated
 by ``lookahead_s`` and estimates wait for them: every stamp gets windows chosen from data up
 to ``lookahead_s`` after it, and the first target applies from the start (no warm-up).
+
+An update is computed when a stamp it applies to is estimated, or earlier when the caller
+has time (:meth:`BandwidthTracker.run_pending`): live, the data that triggers the update at
+:math:`u_j` comes ``lag`` before the first estimate that uses it, so a node publishes the
+rows of its step first and computes the update afterwards. Either way the windows are the
+same (an update only sets windows from its own stamp on, and updates run in order).
 """
 
 from __future__ import annotations
@@ -343,7 +349,7 @@ class BandwidthTracker:
         self._stretch_ns = round(filt.stretch_s * 1e9)
         self._shift_ns = round(filt.lookahead_s * 1e9)
         self._rate = filt.trajectory_rate()
-        self.average = bandwidth.SpectrumAverage(math.exp(-filt.update_s / filt.memory_s),
+        self._average = bandwidth.SpectrumAverage(math.exp(-filt.update_s / filt.memory_s),
                                                  filt.update_s / filt.stretch_s)
         self._knot_t = np.zeros(0, dtype=np.int64)
         self._knot_g = np.zeros((0, c))
@@ -351,9 +357,11 @@ class BandwidthTracker:
         self._target = self._start.copy()
         self._stretches = 0
         self._gcv: np.ndarray | None = None
-        self.updates: list[BandwidthUpdate] = []
+        self._updates: list[BandwidthUpdate] = []
         self._clear_history()
         self._next_ns: int | None = None
+        self._pending: list[int] = []
+        """Lattice stamps of updates triggered but not yet computed, in order."""
         self._newest_ns: int | None = None
         self._carry: np.ndarray | None = None
         self.retain_ns = 0
@@ -370,8 +378,21 @@ class BandwidthTracker:
         return len(self.names)
 
     @property
+    def average(self) -> bandwidth.SpectrumAverage:
+        """The stretches' spectra averaged so far (the triggered updates computed first)."""
+        self.run_pending()
+        return self._average
+
+    @property
+    def updates(self) -> list[BandwidthUpdate]:
+        """The update records not yet popped (the triggered updates computed first)."""
+        self.run_pending()
+        return self._updates
+
+    @property
     def settled(self) -> bool:
         """True once targets exist (the warm-up is over; also after a reset)."""
+        self.run_pending()
         return self._knot_t.shape[0] > 0 or self._carry is not None
 
     # --- input ---------------------------------------------------------------------------
@@ -388,6 +409,7 @@ class BandwidthTracker:
             seg = int(segment_ns[lo])
             if seg != self._segment:
                 self._updates_until(int(t_ns[lo]))   # lattice points in the gap: skipped
+                self.run_pending()                   # they need this segment's history
                 self._clear_history()
                 self._segment = seg
                 if self._next_ns is None or self._next_ns < int(t_ns[lo]):
@@ -401,10 +423,30 @@ class BandwidthTracker:
         """Run the updates whose lattice stamp has been passed (or lies before ``limit_ns``)."""
         while self._next_ns is not None and self._newest_ns is not None \
                 and self._newest_ns > self._next_ns:
-            self._update(self._next_ns)
+            self._pending.append(self._next_ns)
             self._next_ns += self._update_ns
         if limit_ns is not None and self._next_ns is not None and self._next_ns < limit_ns:
             self._next_ns = -(-limit_ns // self._update_ns) * self._update_ns
+
+    def run_pending(self, before_ns: int | None = None) -> None:
+        """Compute the triggered updates (those applying before ``before_ns``, if given).
+
+        Updates run in order, so stopping at the first that applies at or after
+        ``before_ns`` computes exactly those an estimate before ``before_ns`` needs.
+        """
+        while self._pending:
+            u = self._pending[0]
+            first_back_dated = self._shift_ns and self._knot_t.shape[0] == 0
+            if before_ns is not None and not first_back_dated \
+                    and u - self._shift_ns >= before_ns:
+                return
+            self._pending.pop(0)
+            self._update(u)
+
+    @property
+    def pending(self) -> int:
+        """Updates triggered by the data but not computed yet."""
+        return len(self._pending)
 
     def _history(self) -> tuple[np.ndarray, np.ndarray]:
         if len(self._chunks_t) > 1:
@@ -421,7 +463,7 @@ class BandwidthTracker:
         hi = int(np.searchsorted(t, u, side='right')) + 1
         ts, xs = t[lo:hi], x[lo:hi]
         period = float(np.median(np.diff(ts))) * 1e-9
-        n = self.average.n      # keep the grid (and the average) while the period holds
+        n = self._average.n      # keep the grid (and the average) while the period holds
         if not n or abs(period * (n - 1) / self.filt.stretch_s - 1.0) > 0.02:
             n = round(self.filt.stretch_s / period) + 1
         step = self.filt.stretch_s / (n - 1)
@@ -430,12 +472,12 @@ class BandwidthTracker:
         if self.sensitivity is not None and any(k >= 0 for k in self._group):
             every = max(1, xs.shape[0] // SENSITIVITY_SAMPLES)
             side = np.mean(self.sensitivity(xs[::every]), axis=0)
-        self.average.add(spectrum, side)
+        self._average.add(spectrum, side)
         if self.filt.method == 'gcv':
             f = self.filt
             scores = bandwidth.gcv_residuals(ts, xs, n, step, begin, tuple(
                 f.grid_window(k) for k in range(f.n_grid)), f.order, f.kernel)
-            b = self.average.forget
+            b = self._average.forget
             self._gcv = scores if self._gcv is None or self._gcv.shape != scores.shape \
                 else b * self._gcv + scores
         self._stretches += 1
@@ -454,8 +496,8 @@ class BandwidthTracker:
             else:
                 self._add_knot(applies, self.coordinates(np.array([applies]))[0], target)
             self._target = target
-        _, _, _, var = self.average.mean()
-        self.updates.append(BandwidthUpdate(
+        _, _, _, var = self._average.mean()
+        self._updates.append(BandwidthUpdate(
             u, u - self._shift_ns, self.names, self._windows(target),
             self._windows(self.coordinates(np.array([u - self._shift_ns]))[0]),
             np.sqrt(var)))
@@ -473,7 +515,7 @@ class BandwidthTracker:
     # --- the rule ------------------------------------------------------------------------
 
     def _choose(self) -> np.ndarray:
-        f, avg = self.filt, self.average
+        f, avg = self.filt, self._average
         idx = np.arange(f.n_grid)
         windows = tuple(f.grid_window(int(k)) for k in idx)
         lags = tuple(f.grid_lag(int(k)) for k in idx)
@@ -527,7 +569,7 @@ class BandwidthTracker:
         f = self.filt
         if not members.any():
             return None, lambda fraction: 0.0
-        side = self.average.side() if f.group_rule == 'outputs' else None
+        side = self._average.side() if f.group_rule == 'outputs' else None
         if side is None or members.sum() == 1:
             score = R[:, members].sum(axis=1)
             low = float(np.min(score))
@@ -535,7 +577,7 @@ class BandwidthTracker:
         combos = np.where(members[None, :], side, 0.0)
         size = np.abs(combos).max(axis=1)
         combos = combos[size > 1e-9 * size.max()]
-        Rc = bandwidth.risk(self.average, windows, lags, f.order, self.deriv, f.kernel, combos)
+        Rc = bandwidth.risk(self._average, windows, lags, f.order, self.deriv, f.kernel, combos)
         finite = np.isfinite(Rc).all(axis=1)
         live = np.ptp(np.where(np.isfinite(Rc), Rc, 0.0), axis=0) > 0
         if not live.any():
@@ -550,6 +592,8 @@ class BandwidthTracker:
     def coordinates(self, t_eval_ns: np.ndarray) -> np.ndarray:
         """Grid coordinates (M, C) of every channel's window at the stamps ``t_eval_ns``."""
         t_eval_ns = np.asarray(t_eval_ns, dtype=np.int64)
+        if self._pending and t_eval_ns.shape[0]:
+            self.run_pending(before_ns=int(t_eval_ns.max()) + 1)
         k = np.searchsorted(self._knot_t, t_eval_ns, side='right') - 1
         start = self._start if self._carry is None else self._carry
         out = np.broadcast_to(start, (t_eval_ns.shape[0], self.n_channels)).copy()
@@ -572,10 +616,12 @@ class BandwidthTracker:
     @property
     def knot_stamps(self) -> np.ndarray:
         """Stamps from which the retained updates apply (int64, increasing)."""
+        self.run_pending()
         return self._knot_t
 
     def target_windows(self, knot: int) -> np.ndarray:
         """Target windows (C,) in s of retained update ``knot`` (NaN for ``knot < 0``)."""
+        self.run_pending()
         if knot >= self._knot_t.shape[0]:
             return np.full(self.n_channels, np.nan)
         if knot < 0:        # before the first update: the warm-up, or carried over a reset
@@ -595,11 +641,12 @@ class BandwidthTracker:
             self._knot_t = self._knot_t[k:]
             self._knot_g = self._knot_g[k:]
             self._knot_target = self._knot_target[k:]
-        if len(self.updates) > 1000:
-            del self.updates[:-1000]
+        if len(self._updates) > 1000:
+            del self._updates[:-1000]
 
     def reset(self) -> None:
         """Forget the samples (a clock jump); keep the spectra, targets and current windows."""
+        self.run_pending()
         if self._newest_ns is not None and (self._knot_t.shape[0] or self._carry is not None):
             self._carry = self.coordinates(np.array([self._newest_ns]))[0]
         self._knot_t = self._knot_t[:0]
@@ -611,7 +658,8 @@ class BandwidthTracker:
 
     def pop_updates(self) -> list[BandwidthUpdate]:
         """The update records since the last call."""
-        out, self.updates = self.updates, []
+        self.run_pending()
+        out, self._updates = self._updates, []
         return out
 
 

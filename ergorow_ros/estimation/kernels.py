@@ -127,17 +127,52 @@ def noise_gain(period_s: float, window_s: float, lag_s: float, order: int, deriv
     when a window holds fewer than ``order + 2`` samples at some phase (the fit is not
     defined, or exact interpolation).
     """
-    gains = []
-    for phase in np.arange(phases) / phases:
-        i0 = math.ceil((lag_s - window_s) / period_s + phase - 1e-9)
-        i1 = math.floor(lag_s / period_s + phase + 1e-9)
-        tau = (np.arange(i0, i1 + 1) - phase) * period_s
-        tau = tau[(tau >= lag_s - window_s - 1e-12) & (tau <= lag_s + 1e-12)]
-        if tau.shape[0] < order + 2:
-            return float('inf')
-        g = fit_weights(tau, window_s, lag_s, order, deriv, kernel)
-        gains.append(float(g @ g))
-    return float(np.mean(gains))
+    return float(noise_gains(period_s, [window_s], [lag_s], order, deriv, kernel, phases)[0])
+
+
+def noise_gains(period_s: float, windows_s: ArrayLike, lags_s: ArrayLike, order: int,
+                deriv: int, kernel: str = 'uniform', phases: int = NOISE_PHASES) -> np.ndarray:
+    """:func:`noise_gain` of every window ``windows_s[g]`` with look-ahead ``lags_s[g]``, (G,)."""
+    return np.array([_phase_averaged_gain(period_s, float(w), float(lag), order, deriv,
+                                          kernel, phases)
+                     for w, lag in zip(np.atleast_1d(windows_s), np.atleast_1d(lags_s),
+                                       strict=True)])
+
+
+def _phase_averaged_gain(period_s: float, window_s: float, lag_s: float, order: int,
+                         deriv: int, kernel: str, phases: int) -> float:
+    r""":func:`noise_gain`: the fits of all phases solved together.
+
+    The samples of a phase are padded to the widest phase with zero weight, which adds
+    nothing to its normal equations or its weights. The normal equations are the Hankel
+    matrix of the weighted moments :math:`S_k = \sum_i w_i v_i^k`; the weights are the
+    fitted polynomial's values times ``w``, by Horner's rule.
+    """
+    phase = np.arange(phases) / phases                                # (P,)
+    i0 = np.ceil((lag_s - window_s) / period_s + phase - 1e-9)
+    i1 = np.floor(lag_s / period_s + phase + 1e-9)
+    j = i0[:, None] + np.arange(int((i1 - i0).max()) + 1)            # (P, W)
+    tau = (j - phase[:, None]) * period_s
+    inside = (j <= i1[:, None]) & (tau >= lag_s - window_s - 1e-12) & (tau <= lag_s + 1e-12)
+    if (inside.sum(axis=1) < order + 2).any():
+        return float('inf')
+    h = _half_width(window_s, lag_s)
+    v = np.where(inside, tau / h, 0.0)
+    w = kernel_weights(v, kernel) * inside
+    S, power = [], w
+    for _ in range(2 * order + 1):
+        S.append(power.sum(axis=1))
+        power = power * v
+    S = np.stack(S, axis=1)                                           # (P, 2p + 1)
+    M = S[:, np.arange(order + 1)[:, None] + np.arange(order + 1)]
+    e = np.zeros(order + 1)
+    e[deriv] = math.factorial(deriv) / h**deriv
+    c = np.linalg.solve(M, np.broadcast_to(e, (phases, order + 1))[..., None])[..., 0]
+    g = np.broadcast_to(c[:, order, None], v.shape)                  # Horner: sum c_i v^i
+    for i in range(order - 1, -1, -1):
+        g = g * v + c[:, i, None]
+    g = g * w
+    return float(np.mean((g * g).sum(axis=1)))
 
 
 @cache

@@ -245,7 +245,8 @@ class ErgorowNode(Node):
         except Exception as err:
             self.outputs.error(err)
             return
-        self.publish_results(results, started)
+        self.publish_results(results)
+        self.after_publishing(started)
 
     def take_inputs(self, now_ns: int | None = None) -> None:
         """The first half of :meth:`step`: take, record, decode and push every input.
@@ -268,12 +269,8 @@ class ErgorowNode(Node):
         if len(self._queue):
             self._queue.feed(self.pipeline, self.inputs)
 
-    def publish_results(self, results: Results, started: float) -> None:
-        """The second half of :meth:`step`: strokes, publishing, recording.
-
-        ``started`` is ``time.perf_counter()`` at the start of the step (for ``step_ms_*``;
-        for nodes stepped together, the start of their common step).
-        """
+    def publish_results(self, results: Results) -> None:
+        """The second half of :meth:`step`: strokes, publishing, recording."""
         try:
             report = self.tracker.push(results)
         except Exception as err:
@@ -281,6 +278,19 @@ class ErgorowNode(Node):
             return
         if len(results):
             self._while_up(self._publish, results, report)
+
+    def after_publishing(self, started: float) -> None:
+        """The end of :meth:`step`: the estimator's window updates, then the step's time.
+
+        An adaptive estimator's update is needed by no row of the step that triggered it
+        (:meth:`~ergorow_ros.stream.pipeline.Pipeline.run_pending_updates`), so it runs
+        after the rows went out. ``started`` is ``time.perf_counter()`` at the start of the
+        step (for ``step_ms_*``; for nodes stepped together, the start of their common step).
+        """
+        try:
+            self.pipeline.run_pending_updates()
+        except Exception as err:
+            self.outputs.error(err)
         spent = time.perf_counter() - started
         self._step_s = [self._step_s[0] + spent, max(self._step_s[1], spent),
                         self._step_s[2] + 1]
@@ -541,7 +551,9 @@ def step_all(nodes: Sequence[ErgorowNode]) -> None:
                 node.outputs.error(err)
                 results.append(Results.empty())
     for node, res in zip(nodes, results, strict=True):
-        node.publish_results(res, started)
+        node.publish_results(res)
+    for node in nodes:
+        node.after_publishing(started)
 
 
 def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None,

@@ -516,6 +516,20 @@ class Pipeline:
         self._stretcher.trim(int(out.stamp_ns[-1]))
         return np.concatenate([res.force, res.moment], axis=1)
 
+    def run_pending_updates(self) -> None:
+        """Compute the adaptive windows' triggered updates now, when the caller has time.
+
+        An update otherwise runs when the first row that uses it is estimated, a lag after
+        the data that triggered it; a live node calls this after publishing a step's rows,
+        so the update delays no row. The results are the same either way
+        (:meth:`~ergorow_ros.estimation.adaptive.BandwidthTracker.run_pending`).
+        """
+        trackers = list(self._sync.trackers.values())
+        if self._stretcher.tracker is not None:
+            trackers.append(self._stretcher.tracker)
+        for tracker in trackers:
+            tracker.run_pending()
+
     def _trackers(self) -> dict:
         out = dict(self._sync.trackers)
         if self._stretcher.tracker is not None and self._stretcher.newest_ns is not None:
