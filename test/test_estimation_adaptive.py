@@ -486,6 +486,19 @@ def test_noise_gains_are_the_sum_of_squared_least_squares_weights():
     assert kernels.noise_gains(0.05, [0.1], [0.05], 3, 2)[0] == np.inf   # 3 samples: no fit
 
 
+def test_the_response_on_a_frequency_grid_is_the_response():
+    """The bias tables' route (phase factors as products of powers) against ``response``
+    (a cosine and sine per frequency and node): the same sum to a few ulp of its terms."""
+    for df, count, window, lag, deriv in ((1 / 6.0, 241, 0.8, 0.06, 0), (1 / 6.0, 241, 0.025,
+                                          0.0125, 2), (0.37, 1, 0.2, 0.1, 1), (0.5, 97, 0.3,
+                                                                               0.06, 1)):
+        f = np.arange(count) * df
+        want = kernels.response(f, window, lag, 3, deriv, 'triweight')
+        got = kernels.response_on_grid(df, count, window, lag, 3, deriv, 'triweight')
+        scale = np.abs(want).max() + (2 * np.pi * f[-1]) ** deriv
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * scale)
+
+
 def test_settings_are_checked():
     with pytest.raises(ParameterError, match='lookahead_s'):
         AdaptiveFilter(lookahead_s=5.0)

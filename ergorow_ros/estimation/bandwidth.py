@@ -53,7 +53,7 @@ import math
 
 import numpy as np
 
-from ergorow_ros.estimation.kernels import fit_weights, noise_gain, response
+from ergorow_ros.estimation.kernels import fit_weights, noise_gain, response_on_grid
 from ergorow_ros.estimation.reference import DUAL_PASS_FACTOR
 
 F_CAP_HZ = 40.0
@@ -315,7 +315,9 @@ def _bias_table(n: int, period_key: int, windows: tuple[float, ...], lags: tuple
     f = np.arange(n // 2 + 1) / (n * period_s)
     f = f[f <= F_CAP_HZ]
     ideal = (2j * np.pi * f) ** deriv
-    return np.stack([np.abs(response(f, w, lag, order, deriv, kernel) - ideal) ** 2
+    df = 1.0 / (n * period_s)
+    return np.stack([np.abs(response_on_grid(df, f.shape[0], w, lag, order, deriv, kernel)
+                            - ideal) ** 2
                      for w, lag in zip(windows, lags, strict=True)])
 
 

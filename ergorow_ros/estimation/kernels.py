@@ -110,13 +110,40 @@ def response(f_hz: ArrayLike, window_s: float, lag_s: float, order: int, deriv: 
 
     """
     f = np.asarray(f_hz, dtype=float)
-    cycles = float(np.abs(f).max()) * window_s if f.size else 0.0
-    x, wq = _quadrature(min(QUADRATURE_NODES, 16 * math.ceil((4.0 * cycles + 32.0) / 16.0)))
-    a, b = lag_s - window_s, lag_s
-    tau = 0.5 * (b - a) * x + 0.5 * (a + b)
-    g = fit_weights(tau, window_s, lag_s, order, deriv, kernel, 0.5 * (b - a) * wq)
+    tau, g = _equivalent_kernel(float(np.abs(f).max()) if f.size else 0.0, window_s, lag_s,
+                                order, deriv, kernel)
     phase = (2.0 * np.pi * f)[..., None] * tau  # real cos and sin: 7x faster than a complex exp
     return (np.cos(phase) @ g) + 1j * (np.sin(phase) @ g)
+
+
+def response_on_grid(df_hz: float, count: int, window_s: float, lag_s: float, order: int,
+                     deriv: int, kernel: str = 'uniform') -> np.ndarray:
+    r""":func:`response` at the frequencies ``k df_hz``, ``k < count`` (a periodogram's grid).
+
+    The same quadrature sum; its phase factors :math:`e^{2 \pi i k f_1 \tau}`
+    (:math:`f_1` = ``df_hz``) are built as products
+    :math:`e^{2 \pi i a b f_1 \tau} e^{2 \pi i c f_1 \tau}` (``k = a b + c``, ``b`` about
+    the square root of ``count``), so only about ``2 sqrt(count)`` of them are evaluated per
+    node instead of ``count``, each product within a few ulp of the factor it replaces.
+    """
+    tau, g = _equivalent_kernel((count - 1) * df_hz, window_s, lag_s, order, deriv, kernel)
+    b = math.isqrt(max(count - 1, 0)) + 1
+    a = -(-count // b)
+    unit = 2.0 * np.pi * df_hz * tau                                  # (Q,)
+    inner = np.exp(1j * np.arange(b)[:, None] * unit)                # (b, Q)
+    outer = np.exp(1j * (b * np.arange(a))[:, None] * unit)          # (a, Q)
+    factors = (outer[:, None, :] * inner[None, :, :]).reshape(a * b, -1)[:count]
+    return factors @ g
+
+
+def _equivalent_kernel(f_max_hz: float, window_s: float, lag_s: float, order: int,
+                       deriv: int, kernel: str) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes ``tau`` over the window, and the kernel's weights at them."""
+    x, wq = _quadrature(min(QUADRATURE_NODES,
+                            16 * math.ceil((4.0 * f_max_hz * window_s + 32.0) / 16.0)))
+    a, b = lag_s - window_s, lag_s
+    tau = 0.5 * (b - a) * x + 0.5 * (a + b)
+    return tau, fit_weights(tau, window_s, lag_s, order, deriv, kernel, 0.5 * (b - a) * wq)
 
 
 def noise_gain(period_s: float, window_s: float, lag_s: float, order: int, deriv: int,

@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 import faulthandler
+import gc
 import signal
 import time
 from types import FrameType
@@ -99,13 +100,21 @@ def spin(nodes: Sequence[Node], stop: StopRequest | None = None, *,
     ``executor`` (default a :class:`SingleThreadedExecutor` of the nodes' context) is shut
     down at the end. ``stop``: the session's request (None: only the context's shutdown ends
     it). ``deadline``: a ``time.monotonic()`` time (None: none).
+
+    Everything built so far (modules, nodes, caches) is moved out of the garbage
+    collector's reach first (:func:`gc.freeze`): a full collection then walks only what the
+    spinning creates, instead of holding a step up for tens of milliseconds; they are given
+    back to it when the spinning ends.
     """
     executor = executor or SingleThreadedExecutor(context=nodes[0].context)
     for node in nodes:
         executor.add_node(node)
+    gc.collect()
+    gc.freeze()
     try:
         while ((stop is None or not stop.requested) and executor.context.ok()
                and (deadline is None or time.monotonic() < deadline)):
             executor.spin_once(timeout_sec=WAKE_S)
     finally:
+        gc.unfreeze()
         executor.shutdown()
