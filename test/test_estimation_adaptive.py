@@ -495,7 +495,9 @@ def test_the_response_on_a_frequency_grid_is_the_response():
         f = np.arange(count) * df
         want = kernels.response(f, window, lag, 3, deriv, 'triweight')
         got = kernels.response_on_grid(df, count, window, lag, 3, deriv, 'triweight')
-        scale = np.abs(want).max() + (2 * np.pi * f[-1]) ** deriv
+        # the terms' size: the response, or the ideal derivative's gain (2 pi f)^d at the
+        # highest frequency or the window's own (a derivative's response vanishes at 0 Hz)
+        scale = np.abs(want).max() + (2 * np.pi * max(f[-1], 1 / window)) ** deriv
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * scale)
 
 
