@@ -50,7 +50,7 @@ import numpy as np
 from ergorow_ros.errors import ParameterError
 from ergorow_ros.estimation import bandwidth
 from ergorow_ros.estimation.config import KERNELS, LocalPolyFilter
-from ergorow_ros.estimation.kernels import kernel_cutoff_product
+from ergorow_ros.estimation.kernels import kernel_cutoff_product, prepare_quadrature
 from ergorow_ros.estimation.localpoly import fit_windows, fit_windows_each
 
 METHODS = ('risk', 'gcv', 'winter')
@@ -349,6 +349,7 @@ class BandwidthTracker:
         self._stretch_ns = round(filt.stretch_s * 1e9)
         self._shift_ns = round(filt.lookahead_s * 1e9)
         self._rate = filt.trajectory_rate()
+        prepare_quadrature(bandwidth.F_CAP_HZ, [filt.grid_window(k) for k in range(filt.n_grid)])
         self._average = bandwidth.SpectrumAverage(math.exp(-filt.update_s / filt.memory_s),
                                                  filt.update_s / filt.stretch_s)
         self._knot_t = np.zeros(0, dtype=np.int64)

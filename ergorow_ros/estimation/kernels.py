@@ -24,6 +24,7 @@ uniform grid at the stream's period and averaged over the grid's phase relative 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import cache
 import math
 
@@ -80,6 +81,21 @@ def fit_weights(tau: np.ndarray, window_s: float, lag_s: float, order: int, deri
 @cache
 def _quadrature(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.polynomial.legendre.leggauss(n)
+
+
+def quadrature_nodes(f_max_hz: float, window_s: float) -> int:
+    """Gauss-Legendre nodes of :func:`response` up to ``f_max_hz`` (:data:`QUADRATURE_NODES`)."""
+    return min(QUADRATURE_NODES, 16 * math.ceil((4.0 * f_max_hz * window_s + 32.0) / 16.0))
+
+
+def prepare_quadrature(f_max_hz: float, windows_s: Sequence[float]) -> None:
+    """Compute the nodes the responses of ``windows_s`` up to ``f_max_hz`` use, now.
+
+    They are remembered per process; an estimator that will need them computes them when
+    it is built rather than in the middle of a stream (about 4 ms per node count).
+    """
+    for w in windows_s:
+        _quadrature(quadrature_nodes(f_max_hz, w))
 
 
 def response(f_hz: ArrayLike, window_s: float, lag_s: float, order: int, deriv: int,
@@ -139,8 +155,7 @@ def response_on_grid(df_hz: float, count: int, window_s: float, lag_s: float, or
 def _equivalent_kernel(f_max_hz: float, window_s: float, lag_s: float, order: int,
                        deriv: int, kernel: str) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre nodes ``tau`` over the window, and the kernel's weights at them."""
-    x, wq = _quadrature(min(QUADRATURE_NODES,
-                            16 * math.ceil((4.0 * f_max_hz * window_s + 32.0) / 16.0)))
+    x, wq = _quadrature(quadrature_nodes(f_max_hz, window_s))
     a, b = lag_s - window_s, lag_s
     tau = 0.5 * (b - a) * x + 0.5 * (a + b)
     return tau, fit_weights(tau, window_s, lag_s, order, deriv, kernel, 0.5 * (b - a) * wq)
