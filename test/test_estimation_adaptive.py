@@ -452,7 +452,7 @@ def test_a_pipeline_that_updates_after_each_pop_gives_the_same_rows():
             rows.append(pipe.pop())
             pending += sum(t.pending for t in pipe._sync.trackers.values())
             if idle:
-                pipe.run_pending_updates()
+                pipe.run_pending_updates(most=1)          # what a node does
         rows.append(pipe.flush())
         out.append((np.concatenate([r.stamp_ns for r in rows]),
                     np.concatenate([r.torques for r in rows]), pending))

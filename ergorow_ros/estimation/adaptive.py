@@ -429,13 +429,16 @@ class BandwidthTracker:
         if limit_ns is not None and self._next_ns is not None and self._next_ns < limit_ns:
             self._next_ns = -(-limit_ns // self._update_ns) * self._update_ns
 
-    def run_pending(self, before_ns: int | None = None) -> None:
+    def run_pending(self, before_ns: int | None = None, most: int | None = None) -> None:
         """Compute the triggered updates (those applying before ``before_ns``, if given).
 
         Updates run in order, so stopping at the first that applies at or after
         ``before_ns`` computes exactly those an estimate before ``before_ns`` needs.
+        ``most``: at most this many (None: all).
         """
-        while self._pending:
+        done = 0
+        while self._pending and (most is None or done < most):
+            done += 1
             u = self._pending[0]
             first_back_dated = self._shift_ns and self._knot_t.shape[0] == 0
             if before_ns is not None and not first_back_dated \
@@ -448,6 +451,11 @@ class BandwidthTracker:
     def pending(self) -> int:
         """Updates triggered by the data but not computed yet."""
         return len(self._pending)
+
+    @property
+    def next_pending_ns(self) -> int | None:
+        """Lattice stamp of the oldest update not computed yet (None: none)."""
+        return self._pending[0] if self._pending else None
 
     def _history(self) -> tuple[np.ndarray, np.ndarray]:
         if len(self._chunks_t) > 1:

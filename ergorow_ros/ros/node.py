@@ -279,16 +279,19 @@ class ErgorowNode(Node):
         if len(results):
             self._while_up(self._publish, results, report)
 
-    def after_publishing(self, started: float) -> None:
-        """The end of :meth:`step`: the estimator's window updates, then the step's time.
+    def after_publishing(self, started: float, updates: int = 1) -> None:
+        """The end of :meth:`step`: one of the estimator's window updates, then the step's time.
 
         An adaptive estimator's update is needed by no row of the step that triggered it
-        (:meth:`~ergorow_ros.stream.pipeline.Pipeline.run_pending_updates`), so it runs
-        after the rows went out. ``started`` is ``time.perf_counter()`` at the start of the
-        step (for ``step_ms_*``; for nodes stepped together, the start of their common step).
+        and by none of the next two (the lag is three steps), so it runs after the rows went
+        out, one per step (:meth:`~ergorow_ros.stream.pipeline.Pipeline.run_pending_updates`;
+        a row that needs one sooner computes it itself). ``started`` is
+        ``time.perf_counter()`` at the start of the step (for ``step_ms_*``; for nodes
+        stepped together, the start of their common step); ``updates``: how many to run.
         """
         try:
-            self.pipeline.run_pending_updates()
+            if updates:
+                self.pipeline.run_pending_updates(most=updates)
         except Exception as err:
             self.outputs.error(err)
         spent = time.perf_counter() - started
@@ -534,8 +537,9 @@ def step_all(nodes: Sequence[ErgorowNode]) -> None:
 
     Each takes and pushes its inputs, then one :func:`~ergorow_ros.stream.pipeline.pop_all`
     computes the models of all their rows at once (bit for bit each node's own), then each
-    tracks strokes and publishes. If that pop raises, each node pops on its own, so the
-    error is counted by the node it belongs to.
+    tracks strokes and publishes; then the oldest of their estimators' window updates runs
+    (one per step in all: :meth:`ErgorowNode.after_publishing`). If that pop raises, each
+    node pops on its own, so the error is counted by the node it belongs to.
     """
     started = time.perf_counter()
     for node in nodes:
@@ -552,8 +556,10 @@ def step_all(nodes: Sequence[ErgorowNode]) -> None:
                 results.append(Results.empty())
     for node, res in zip(nodes, results, strict=True):
         node.publish_results(res)
-    for node in nodes:
-        node.after_publishing(started)
+    due = [node for node in nodes if node.pipeline.next_update_ns is not None]
+    oldest = min(due, key=lambda node: node.pipeline.next_update_ns) if due else None
+    for node in nodes:  # one window update per step in all, the oldest first
+        node.after_publishing(started, updates=int(node is oldest))
 
 
 def spin_nodes(nodes: Sequence[Node], executor: Executor | None = None,

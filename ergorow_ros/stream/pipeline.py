@@ -24,6 +24,7 @@ import numpy as np
 from ergorow_ros.errors import ParameterError, ShapeError
 from ergorow_ros.estimation.adaptive import (
     AdaptiveFilter,
+    BandwidthTracker,
     BandwidthUpdate,
     ChannelBandwidth,
     snapshot,
@@ -516,19 +517,38 @@ class Pipeline:
         self._stretcher.trim(int(out.stamp_ns[-1]))
         return np.concatenate([res.force, res.moment], axis=1)
 
-    def run_pending_updates(self) -> None:
+    def run_pending_updates(self, most: int | None = None) -> int:
         """Compute the adaptive windows' triggered updates now, when the caller has time.
 
         An update otherwise runs when the first row that uses it is estimated, a lag after
-        the data that triggered it; a live node calls this after publishing a step's rows,
-        so the update delays no row. The results are the same either way
-        (:meth:`~ergorow_ros.estimation.adaptive.BandwidthTracker.run_pending`).
+        the data that triggered it; a live node computes one after publishing each step's
+        rows (``most=1``, the oldest first), so the updates of its streams, due together
+        once a second, hold up neither these rows nor, all at once, the next step's. The
+        results are the same either way
+        (:meth:`~ergorow_ros.estimation.adaptive.BandwidthTracker.run_pending`). Returns
+        how many ran.
         """
+        done = 0
+        while most is None or done < most:
+            waiting = [t for t in self._all_trackers() if t.next_pending_ns is not None]
+            if not waiting:
+                break
+            min(waiting, key=lambda t: t.next_pending_ns).run_pending(most=1)
+            done += 1
+        return done
+
+    @property
+    def next_update_ns(self) -> int | None:
+        """Lattice stamp of the oldest window update not computed yet (None: none)."""
+        stamps = [t.next_pending_ns for t in self._all_trackers()
+                  if t.next_pending_ns is not None]
+        return min(stamps) if stamps else None
+
+    def _all_trackers(self) -> list[BandwidthTracker]:
         trackers = list(self._sync.trackers.values())
         if self._stretcher.tracker is not None:
             trackers.append(self._stretcher.tracker)
-        for tracker in trackers:
-            tracker.run_pending()
+        return trackers
 
     def _trackers(self) -> dict:
         out = dict(self._sync.trackers)
