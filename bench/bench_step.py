@@ -1,6 +1,7 @@
 """Cost of one node step of four rows: decoding, feeding, popping, strokes, encoding.
 
-Run: ``.venv/bin/python -m bench.bench_step [--steps 1200] [--rounds 3] [--baseline REV]``.
+Run: ``.venv/bin/python -m bench.bench_step [--steps 1200] [--rounds 3] [--baseline REV]
+[--config fixed|adaptive]``.
 A synthetic session (200 Hz joint states, 1 kHz handle and seat wrenches, no jitter) is cut
 into the messages of 20 ms steps, serialised to CDR, and stepped the way the node steps:
 decode the step's messages, queue them, ``InputQueue.feed`` (the pipeline's pushes),
@@ -58,8 +59,13 @@ def clock() -> float:
     return time.thread_time()
 
 
-def run(steps: int) -> dict[str, list[float]]:
-    """Median CPU ms per component over one pass of the session (this process's package)."""
+def run(steps: int, config: str = 'fixed') -> dict[str, list[float]]:
+    """Median CPU ms per component over one pass of the session (this process's package).
+
+    ``config``: ``fixed`` (``PipelineConfig()``) or ``adaptive`` (the node's default,
+    ``PipelineConfig.adaptive()``; its window updates, which a node computes after
+    publishing, run inside ``pop`` here when a row needs them).
+    """
     from ergorow_ros.model.dynamics import paper_torques
     from ergorow_ros.model.newton_euler import joint_loads
     from ergorow_ros.msgs import convert
@@ -71,7 +77,7 @@ def run(steps: int) -> dict[str, list[float]]:
     batch = hasattr(InputQueue, 'add_batch')
     if batch:
         from ergorow_ros.msgs import cdr
-    pipe = Pipeline(PipelineConfig())
+    pipe = Pipeline(PipelineConfig.adaptive() if config == 'adaptive' else PipelineConfig())
     tracker = StrokeTracker(pipe.params)
     queue, counters = InputQueue(), {k: InputCounters() for k in STREAMS}
     times = {k: [] for k in (*PARTS, 'paper', 'newton_euler', 'rows')}
@@ -120,7 +126,7 @@ def run(steps: int) -> dict[str, list[float]]:
     return {k: float(np.median(v)) for k, v in times.items()}
 
 
-def baseline(rev: str, steps: int, rounds: int) -> list[dict[str, float]]:
+def baseline(rev: str, steps: int, rounds: int, config: str) -> list[dict[str, float]]:
     """:func:`run` on the package of git revision ``rev``, in a subprocess per round."""
     with tempfile.TemporaryDirectory() as tmp:
         archive = subprocess.run(['git', 'archive', rev, 'ergorow_ros'], cwd=ROOT,
@@ -129,7 +135,8 @@ def baseline(rev: str, steps: int, rounds: int) -> list[dict[str, float]]:
         env = {**os.environ, 'PYTHONPATH': tmp}
         out = []
         for _ in range(rounds):
-            done = subprocess.run([sys.executable, __file__, '--worker', '--steps', str(steps)],
+            done = subprocess.run([sys.executable, __file__, '--worker', '--steps', str(steps),
+                                   '--config', config],
                                   env=env, check=True, capture_output=True, text=True)
             out.append(json.loads(done.stdout.strip().splitlines()[-1]))
         return out
@@ -145,10 +152,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--steps', type=int, default=1200, help='timed steps per round')
     parser.add_argument('--rounds', type=int, default=3)
     parser.add_argument('--baseline', metavar='REV', help='also time git revision REV')
+    parser.add_argument('--config', choices=('fixed', 'adaptive'), default='fixed',
+                        help='the estimator: the fixed filter or the adaptive (the node\'s)')
     parser.add_argument('--worker', action='store_true', help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        print(json.dumps(run(args.steps)))
+        print(json.dumps(run(args.steps, args.config)))
         return
     sys.path.insert(0, str(ROOT))
     from bench.common import load, machine
@@ -158,10 +167,11 @@ def main(argv: list[str] | None = None) -> None:
     rounds, base = [], []
     for _ in range(args.rounds):  # interleaved with the baseline's rounds
         done = subprocess.run([sys.executable, __file__, '--worker', '--steps',
-                               str(args.steps)], check=True, capture_output=True, text=True)
+                               str(args.steps), '--config', args.config], check=True,
+                              capture_output=True, text=True)
         rounds.append(json.loads(done.stdout.strip().splitlines()[-1]))
         if args.baseline:
-            base += baseline(args.baseline, args.steps, 1)
+            base += baseline(args.baseline, args.steps, 1, args.config)
     step = [sum(r[k] for k in PARTS[1:]) for r in rounds]
     print(f'{args.steps} steps of {rounds[0]["rows"]:.0f} rows per round, {args.rounds} '
           'rounds; median CPU ms per step, range over rounds')

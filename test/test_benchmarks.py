@@ -14,7 +14,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SMALLEST = {
     'bench_model': ['--n', '300', '--rounds', '1'],
-    'bench_step': ['--steps', '30', '--rounds', '1', '--baseline', 'HEAD'],
+    'bench_step': ['--steps', '30', '--rounds', '1', '--baseline', 'HEAD', '--config', 'adaptive'],
     'bench_process': ['--strokes', '1', '--repeat', '1'],
     'bench_rerun': ['--seconds', '2', '--live-s', '0.5'],
     'bench_accuracy': ['--strokes', '1', '--seeds', '1'],
