@@ -43,6 +43,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 import math
 
 import numpy as np
@@ -225,6 +226,13 @@ class AdaptiveFilter:
         """Look-ahead of grid window ``index``: ``min(lag_s, W / 2)``, or ``W / 2`` centred."""
         w = self.grid_window(index)
         return w / 2 if self.lag_s is None else min(self.lag_s, w / 2)
+
+    @cached_property
+    def grid_ns(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every grid window and its look-ahead in int64 ns, (n_grid,) each."""
+        k = range(self.n_grid)
+        return (np.array([round(self.grid_window(i) * 1e9) for i in k], dtype=np.int64),
+                np.array([round(self.grid_lag(i) * 1e9) for i in k], dtype=np.int64))
 
     def grid_filter(self, index: int) -> LocalPolyFilter:
         """The fixed filter of grid window ``index``."""
@@ -769,8 +777,8 @@ def _fit_blend(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarray,
     pos = np.searchsorted(keys, grids)
     present[np.repeat(np.arange(m), 2 * c), pos.ravel()] = True
     row, col = np.nonzero(present)
-    window_ns = np.array([round(filt.grid_window(int(k)) * 1e9) for k in keys])[col]
-    lag_ns = np.array([round(filt.grid_lag(int(k)) * 1e9) for k in keys])[col]
+    grid_window_ns, grid_lag_ns = filt.grid_ns
+    window_ns, lag_ns = grid_window_ns[keys[col]], grid_lag_ns[keys[col]]
     fits = fit_windows_each(t_ns, x, segment_start_ns, t_eval_ns[row], window_ns, lag_ns,
                             filt.order, filt.kernel, floor_ns)
     table = np.full((m, keys.shape[0]), -1)
