@@ -349,7 +349,7 @@ def test_weighted_fits_reproduce_polynomials_and_match_a_slow_reference():
 def test_a_live_step_reuses_weighted_fit_weights_and_keeps_the_block_routes_results():
     """A few stamps per call (a live step) take the remembered-weights route of
     ``fit_windows_each``: on a steady clock the second step of the same layouts solves
-    nothing new, and every route gives the weighted least-squares fit (a slow reference per
+    nothing new, a remembered weight gives the bits a fresh one does, and every route gives the weighted least-squares fit (a slow reference per
     window, numpy's ``polyfit``) within the rounding of a fit of its size."""
     rng = np.random.default_rng(21)
     period = 1_000_000                                             # 1 kHz, steady
@@ -374,12 +374,13 @@ def test_a_live_step_reuses_weighted_fit_weights_and_keeps_the_block_routes_resu
     _, _, again = step(1500)
     assert len(localpoly._WEIGHTS_EACH) == solved                 # nothing new solved
     localpoly._WEIGHTS_EACH.clear()
-    saved = localpoly._CACHED_WINDOWS, localpoly._HIT_RATE_EACH[0]
-    localpoly._CACHED_WINDOWS, localpoly._HIT_RATE_EACH[0] = -1, 0.0   # the block route
+    np.testing.assert_array_equal(step(1500)[2], again)      # what ran before: no matter
+    saved = localpoly._CACHED_WINDOWS
+    localpoly._CACHED_WINDOWS = -1                                   # the block route
     try:
         _, _, block = step(1500)
     finally:
-        localpoly._CACHED_WINDOWS, localpoly._HIT_RATE_EACH[0] = saved
+        localpoly._CACHED_WINDOWS = saved
     # the rounding of a cubic fit of the widest window's 318 samples of unit-size data
     bound = localpoly_atol(LocalPolyFilter(0.3175, 3, 0.06, 'triweight'), 1000.0, 1.0, 0.0)
     for d in range(3):

@@ -47,8 +47,6 @@ _CACHE_SIZE = 512
 _WEIGHTS: dict[bytes, np.ndarray] = {}
 """Weights (3, m) per window layout: the stamps relative to the evaluation stamp, the half
 window and the order (see :func:`_polyfit_cached`)."""
-_HIT_RATE_EACH = [1.0]
-""":data:`_HIT_RATE` of the weighted fits of :func:`fit_windows_each`."""
 _WEIGHTS_EACH: dict[bytes, np.ndarray] = {}
 """Weighted-fit weights (3, m) per window layout, width, look-ahead, order and kernel (see
 :func:`_weighted_cached`)."""
@@ -342,7 +340,9 @@ def fit_windows_each(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarr
     serves every window an adaptive estimator uses, so its cost per call does not grow with
     the number of windows. Problems are blocked by their sample count (sorted), so narrow
     and wide windows are not padded to one width; calls with few stamps (a live step) look
-    their weights up instead (:func:`_weighted_cached`, the rule of :data:`_CACHED_WINDOWS`).
+    their weights up instead (:func:`_weighted_cached`, at most :data:`_CACHED_WINDOWS`
+    stamps). The route depends on the call's size only, and a remembered weight is the one
+    it would compute, so the results of a call do not depend on what ran before it.
     """
     n_eval, n_ch = t_eval_ns.shape[0], x.shape[1]
     out = np.full((3, n_eval, n_ch), np.nan)
@@ -357,7 +357,7 @@ def fit_windows_each(t_ns: np.ndarray, x: np.ndarray, segment_start_ns: np.ndarr
     h_s = h_ns * 1e-9
     to_kernel = h_ns / (window_ns - lag_ns)
     scale = np.stack([np.ones(n_eval), 1.0 / h_s, 2.0 / h_s**2])      # (3, M)
-    if todo.size <= _CACHED_WINDOWS or _HIT_RATE_EACH[0] > 0.5:
+    if todo.size <= _CACHED_WINDOWS:    # by the call's size alone: no history in results
         out[:, todo] = _weighted_cached(t_ns, x, lo[todo], count[todo], t_eval_ns[todo],
                                         window_ns[todo], lag_ns[todo], p, kernel)
         out[:, todo] *= scale[:, todo][..., None]
@@ -412,7 +412,6 @@ def _weighted_cached(t_ns: np.ndarray, x: np.ndarray, lo: np.ndarray, count: np.
                                      strict=True)]
     found = [_WEIGHTS_EACH.get(k) for k in keys]
     missing = [i for i, g in enumerate(found) if g is None]
-    _HIT_RATE_EACH[0] = 0.8 * _HIT_RATE_EACH[0] + 0.2 * (1.0 - len(missing) / len(keys))
     if missing:
         if len(_WEIGHTS_EACH) + len(missing) > _CACHE_SIZE:
             _WEIGHTS_EACH.clear()
@@ -423,11 +422,8 @@ def _weighted_cached(t_ns: np.ndarray, x: np.ndarray, lo: np.ndarray, count: np.
             A, P = _weighted_system(tau, np.ones(tau.shape, bool),
                                     (h / (window_ns[m] - lag_ns[m]))[:, None], p, kernel)
             G = np.linalg.solve(A, P)[:, :3]                       # (b, 3, size)
-            keep = len(missing) <= _CACHE_SIZE    # a large miss (a new stream) is not kept
             for row, i in enumerate(m.tolist()):
-                found[i] = G[row]
-                if keep:
-                    _WEIGHTS_EACH[keys[i]] = G[row].copy()
+                found[i] = _WEIGHTS_EACH[keys[i]] = G[row].copy()
     out = np.empty((3, lo.shape[0], x.shape[1]))
     for size in set(count.tolist()):
         m = np.flatnonzero(count == size)
