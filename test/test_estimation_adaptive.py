@@ -418,7 +418,8 @@ def test_updates_wait_for_the_first_estimate_that_needs_them(filt):
         for tracker in (eager, lazy):
             got[id(tracker)].append(tracker.coordinates(ask))
     np.testing.assert_array_equal(np.concatenate(got[id(lazy)]), np.concatenate(got[id(eager)]))
-    assert [u.stamp_ns for u in lazy.pop_updates()] == [u.stamp_ns for u in eager.pop_updates()]
+    recorded = [u.stamp_ns for u in eager.pop_updates()]
+    assert [u.stamp_ns for u in lazy.pop_updates()] == recorded
     if filt.lookahead_s == 0:
         # the data has just passed an update's stamp u: estimates before u leave it pending
         fresh = BandwidthTracker(filt, ['a', 'b'], 2)
@@ -430,6 +431,12 @@ def test_updates_wait_for_the_first_estimate_that_needs_them(filt):
         assert fresh.pending >= 1
         fresh.coordinates(t[k - 1:k])                        # a stamp after u needs it
         assert fresh.pending == 0
+    # with no estimate at all, at most MAX_PENDING wait: the history they need stays short
+    idle = BandwidthTracker(filt, ['a', 'b'], 2)
+    for lo in range(0, t.shape[0], 7):
+        idle.observe(t[lo:lo + 7], x[lo:lo + 7], seg[lo:lo + 7])
+        assert idle.pending <= adaptive.MAX_PENDING
+    assert [u.stamp_ns for u in idle.pop_updates()] == recorded   # popping runs the rest
 
 
 def test_a_pipeline_that_updates_after_each_pop_gives_the_same_rows():

@@ -68,6 +68,10 @@ _SNAP = 1e-9
 SENSITIVITY_SAMPLES = 200
 """Samples of a stretch at which the sensitivities are averaged."""
 
+MAX_PENDING = 3
+"""Updates a tracker lets wait at most: older ones run as new data comes, so the history
+they need stays a few update periods long even when no estimate asks for them."""
+
 _ALWAYS = np.iinfo(np.int64).min
 """Stamp of a knot that applies to every stamp (the first offline target)."""
 
@@ -371,6 +375,7 @@ class BandwidthTracker:
         self._next_ns: int | None = None
         self._pending: list[int] = []
         """Lattice stamps of updates triggered but not yet computed, in order."""
+        self._running = False
         self._newest_ns: int | None = None
         self._carry: np.ndarray | None = None
         self.retain_ns = 0
@@ -434,6 +439,8 @@ class BandwidthTracker:
                 and self._newest_ns > self._next_ns:
             self._pending.append(self._next_ns)
             self._next_ns += self._update_ns
+        if len(self._pending) > MAX_PENDING:   # a stream nothing is estimated from (yet)
+            self.run_pending(most=len(self._pending) - MAX_PENDING)
         if limit_ns is not None and self._next_ns is not None and self._next_ns < limit_ns:
             self._next_ns = -(-limit_ns // self._update_ns) * self._update_ns
 
@@ -442,18 +449,25 @@ class BandwidthTracker:
 
         Updates run in order, so stopping at the first that applies at or after
         ``before_ns`` computes exactly those an estimate before ``before_ns`` needs.
-        ``most``: at most this many (None: all).
+        ``most``: at most this many (None: all). An update's own reads of the windows
+        run none: it sees the updates before it, as if it had run when it was triggered.
         """
-        done = 0
-        while self._pending and (most is None or done < most):
-            done += 1
-            u = self._pending[0]
-            first_back_dated = self._shift_ns and self._knot_t.shape[0] == 0
-            if before_ns is not None and not first_back_dated \
-                    and u - self._shift_ns >= before_ns:
-                return
-            self._pending.pop(0)
-            self._update(u)
+        if self._running:
+            return
+        self._running = True
+        try:
+            done = 0
+            while self._pending and (most is None or done < most):
+                done += 1
+                u = self._pending[0]
+                first_back_dated = self._shift_ns and self._knot_t.shape[0] == 0
+                if before_ns is not None and not first_back_dated \
+                        and u - self._shift_ns >= before_ns:
+                    return
+                self._pending.pop(0)
+                self._update(u)
+        finally:
+            self._running = False
 
     @property
     def pending(self) -> int:
