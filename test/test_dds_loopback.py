@@ -7,6 +7,7 @@ node with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (rmw_fastrtps then adds a 
 transport of its own) opens one on another address, which shows that the check sees it.
 """
 
+from collections.abc import Iterable
 import os
 from pathlib import Path
 import signal
@@ -32,8 +33,8 @@ pytestmark = [pytest.mark.ros,
                                  reason='the session runs another Fast DDS profile')]
 
 
-def udp_addresses(pid: int) -> set[str]:
-    """Local addresses of the UDP sockets (IPv4 and IPv6) process ``pid`` holds."""
+def udp_sockets(pid: int) -> dict[str, str]:
+    """Local address per inode of the UDP sockets (IPv4 and IPv6) process ``pid`` holds."""
     inodes = set()
     for fd in os.listdir(f'/proc/{pid}/fd'):
         try:
@@ -42,7 +43,7 @@ def udp_addresses(pid: int) -> set[str]:
             continue
         if link.startswith('socket:['):
             inodes.add(link[len('socket:['):-1])
-    out = set()
+    out = {}
     for table, family in (('udp', socket.AF_INET), ('udp6', socket.AF_INET6)):
         path = Path(f'/proc/{pid}/net/{table}')
         if not path.exists():
@@ -53,8 +54,14 @@ def udp_addresses(pid: int) -> set[str]:
                 continue
             raw = bytes.fromhex(fields[1].split(':')[0])
             words = struct.unpack(f'<{len(raw) // 4}I', raw)  # /proc prints host-order words
-            out.add(socket.inet_ntop(family, struct.pack(f'>{len(words)}I', *words)))
+            out[fields[9]] = socket.inet_ntop(family, struct.pack(f'>{len(words)}I', *words))
     return out
+
+
+def udp_addresses(pid: int, since: Iterable[str] = ()) -> set[str]:
+    """Local addresses of the UDP sockets of ``pid`` but those whose inodes are ``since``."""
+    old = set(since)
+    return {address for inode, address in udp_sockets(pid).items() if inode not in old}
 
 
 def start_node(procs):
@@ -62,9 +69,10 @@ def start_node(procs):
                          'diagnostics.period_s:=0.2'])
 
 
-def talk(ctx, procs):
+def talk(ctx, procs, before):
     """Wait until the node's /diagnostics reach this process and it matches our publisher;
-    the UDP addresses of this process's participant meanwhile."""
+    the UDP addresses of this process's participant meanwhile: the sockets opened since
+    ``before`` (inodes), not those earlier tests' participants of this process still hold."""
     probe = rclpy.create_node('probe', context=ctx)
     got = []
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -74,17 +82,18 @@ def talk(ctx, procs):
     ex.add_node(probe)
     spin_until(ex, lambda: got and pub.get_subscription_count() == 1, 'the node talking',
                procs=procs)
-    mine = udp_addresses(os.getpid())
+    mine = udp_addresses(os.getpid(), since=before)
     ex.shutdown()
     probe.destroy_node()
     return mine
 
 
 def test_a_node_with_the_profile_listens_on_loopback_only_and_talks(monkeypatch):
+    before = udp_sockets(os.getpid())
     with localhost_domain(monkeypatch) as (ctx, procs):
         assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
         node = start_node(procs)
-        mine = talk(ctx, procs)
+        mine = talk(ctx, procs, before)
         addresses = udp_addresses(node.pid)
         log = stop(node, signal.SIGINT)
         assert node.returncode == 0, log
