@@ -469,17 +469,17 @@ def test_a_pipeline_that_updates_after_each_pop_gives_the_same_rows():
     np.testing.assert_array_equal(out[0][1], out[1][1])
 
 
-def test_noise_gains_are_the_sum_of_squared_least_squares_weights():
-    """The batched noise gains against each window and phase fitted on its own with numpy's
-    weighted least squares (``lstsq``): the estimator's weights are the rows of the
-    pseudo-inverse, and their sum of squares is the gain. rel 1e-9: the batched route
+def test_noise_gain_is_the_sum_of_squared_least_squares_weights():
+    """The noise gain (its phases solved together) against each window and phase fitted on
+    its own with numpy's weighted least squares (``pinv``): the estimator's weights are the
+    rows of the pseudo-inverse, and their sum of squares is the gain. rel 1e-9: the gain
     solves the normal equations in tau / h (|tau / h| <= 2, condition about 1e3, squared
     1e6, times eps: 1e-10 at worst), the reference an SVD in seconds."""
     for period, deriv, kernel in ((0.005, 2, 'triweight'), (0.001, 0, 'triweight'),
                                   (0.004, 1, 'uniform')):
         windows, lags = np.array([0.05, 0.2, 0.8]), np.array([0.025, 0.06, 0.06])
-        got = kernels.noise_gains(period, windows, lags, 3, deriv, kernel, phases=4)
         for g, (w, lag) in enumerate(zip(windows, lags, strict=True)):
+            got = kernels.noise_gain(period, w, lag, 3, deriv, kernel, phases=4)
             gains = []
             for phase in np.arange(4) / 4:
                 i = np.arange(np.ceil((lag - w) / period + phase - 1e-9),
@@ -490,8 +490,8 @@ def test_noise_gains_are_the_sum_of_squared_least_squares_weights():
                 pinv = np.linalg.pinv(np.sqrt(kw)[:, None] * V) * np.sqrt(kw)   # (4, n)
                 weights = pinv[deriv] * math.factorial(deriv)
                 gains.append(weights @ weights)
-            assert got[g] == pytest.approx(np.mean(gains), rel=1e-9), (period, deriv, g)
-    assert kernels.noise_gains(0.05, [0.1], [0.05], 3, 2)[0] == np.inf   # 3 samples: no fit
+            assert got == pytest.approx(np.mean(gains), rel=1e-9), (period, deriv, g)
+    assert kernels.noise_gain(0.05, 0.1, 0.05, 3, 2) == np.inf   # 3 samples: no fit
 
 
 def test_the_response_on_a_frequency_grid_is_the_response():

@@ -458,7 +458,6 @@ class BandwidthTracker:
         try:
             done = 0
             while self._pending and (most is None or done < most):
-                done += 1
                 u = self._pending[0]
                 first_back_dated = self._shift_ns and self._knot_t.shape[0] == 0
                 if before_ns is not None and not first_back_dated \
@@ -466,6 +465,7 @@ class BandwidthTracker:
                     return
                 self._pending.pop(0)
                 self._update(u)
+                done += 1
         finally:
             self._running = False
 

@@ -167,28 +167,11 @@ def noise_gain(period_s: float, window_s: float, lag_s: float, order: int, deriv
 
     Averaged over ``phases`` offsets of the evaluation stamp within one period. Infinite
     when a window holds fewer than ``order + 2`` samples at some phase (the fit is not
-    defined, or exact interpolation).
-    """
-    return float(noise_gains(period_s, [window_s], [lag_s], order, deriv, kernel, phases)[0])
-
-
-def noise_gains(period_s: float, windows_s: ArrayLike, lags_s: ArrayLike, order: int,
-                deriv: int, kernel: str = 'uniform', phases: int = NOISE_PHASES) -> np.ndarray:
-    """:func:`noise_gain` of every window ``windows_s[g]`` with look-ahead ``lags_s[g]``, (G,)."""
-    return np.array([_phase_averaged_gain(period_s, float(w), float(lag), order, deriv,
-                                          kernel, phases)
-                     for w, lag in zip(np.atleast_1d(windows_s), np.atleast_1d(lags_s),
-                                       strict=True)])
-
-
-def _phase_averaged_gain(period_s: float, window_s: float, lag_s: float, order: int,
-                         deriv: int, kernel: str, phases: int) -> float:
-    r""":func:`noise_gain`: the fits of all phases solved together.
-
-    The samples of a phase are padded to the widest phase with zero weight, which adds
-    nothing to its normal equations or its weights. The normal equations are the Hankel
-    matrix of the weighted moments :math:`S_k = \sum_i w_i v_i^k`; the weights are the
-    fitted polynomial's values times ``w``, by Horner's rule.
+    defined, or exact interpolation). The fits of all phases are solved together: the
+    samples of a phase are padded to the widest phase with zero weight, which adds nothing
+    to its normal equations or its weights. The normal equations are the Hankel matrix of
+    the weighted moments :math:`S_k = \sum_i w_i v_i^k`; the weights are the fitted
+    polynomial's values times ``w``, by Horner's rule.
     """
     phase = np.arange(phases) / phases                                # (P,)
     i0 = np.ceil((lag_s - window_s) / period_s + phase - 1e-9)

@@ -24,7 +24,6 @@ import numpy as np
 from ergorow_ros.errors import ParameterError, ShapeError
 from ergorow_ros.estimation.adaptive import (
     AdaptiveFilter,
-    BandwidthTracker,
     BandwidthUpdate,
     ChannelBandwidth,
     snapshot,
@@ -517,7 +516,7 @@ class Pipeline:
         self._stretcher.trim(int(out.stamp_ns[-1]))
         return np.concatenate([res.force, res.moment], axis=1)
 
-    def run_pending_updates(self, most: int | None = None) -> int:
+    def run_pending_updates(self, most: int | None = None) -> None:
         """Compute the adaptive windows' triggered updates now, when the caller has time.
 
         An update otherwise runs when the first row that uses it is estimated, a lag after
@@ -525,30 +524,22 @@ class Pipeline:
         rows (``most=1``, the oldest first), so the updates of its streams, due together
         once a second, hold up neither these rows nor, all at once, the next step's. The
         results are the same either way
-        (:meth:`~ergorow_ros.estimation.adaptive.BandwidthTracker.run_pending`). Returns
-        how many ran.
+        (:meth:`~ergorow_ros.estimation.adaptive.BandwidthTracker.run_pending`).
         """
         done = 0
         while most is None or done < most:
-            waiting = [t for t in self._all_trackers() if t.next_pending_ns is not None]
+            waiting = [t for t in self._trackers().values() if t.next_pending_ns is not None]
             if not waiting:
-                break
+                return
             min(waiting, key=lambda t: t.next_pending_ns).run_pending(most=1)
             done += 1
-        return done
 
     @property
     def next_update_ns(self) -> int | None:
         """Lattice stamp of the oldest window update not computed yet (None: none)."""
-        stamps = [t.next_pending_ns for t in self._all_trackers()
+        stamps = [t.next_pending_ns for t in self._trackers().values()
                   if t.next_pending_ns is not None]
         return min(stamps) if stamps else None
-
-    def _all_trackers(self) -> list[BandwidthTracker]:
-        trackers = list(self._sync.trackers.values())
-        if self._stretcher.tracker is not None:
-            trackers.append(self._stretcher.tracker)
-        return trackers
 
     def _trackers(self) -> dict:
         out = dict(self._sync.trackers)
