@@ -32,7 +32,7 @@ from ergorow_ros.errors import ErgorowError, ParameterError
 from ergorow_ros.ros.node_sinks import run_path
 from ergorow_ros.ros.rclpy_qos import from_rclpy, subscription_qos
 from ergorow_ros.ros.replay import message_class, split_ros_args
-from ergorow_ros.ros.signals import StopRequest, ros_session, spin
+from ergorow_ros.ros.signals import ros_session, spin
 
 NODE_NAME = 'ergorow_record'
 DEFAULT_EXCLUDED = ('/rosout', '/parameter_events')
@@ -200,12 +200,6 @@ def _options(argv: Sequence[str]) -> argparse.Namespace:
     return opts
 
 
-def record(recorder: BagRecorder, duration_s: float | None, stop: StopRequest) -> None:
-    """Spin ``recorder`` until ``stop`` (a signal) or ``duration_s`` of wall time."""
-    spin([recorder], stop, deadline=None if duration_s is None
-         else time.monotonic() + duration_s)
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point (``args``: full argv, program name first); the exit status."""
     user, ros = split_ros_args(list(sys.argv if args is None else args))
@@ -220,7 +214,8 @@ def main(args: Sequence[str] | None = None) -> int:
             recorder = BagRecorder(writer, selection, depth=opts.qos_depth,
                                    polling_interval_s=opts.polling_interval)
             print(f'ergorow record: writing {path}', flush=True)
-            record(recorder, opts.duration, stop)
+            spin([recorder], stop, deadline=None if opts.duration is None  # or a signal
+                 else time.monotonic() + opts.duration)
         except ExternalShutdownException:
             pass
         finally:

@@ -38,9 +38,9 @@ from ergorow_ros.topics import CLOCK
 
 NODE_NAME = 'ergorow_replay'
 _MAX_SLEEP_S = 0.05
+"""Longest single sleep, so a signal or the next /clock tick is never missed by much."""
 MIN_DEPTH = 1000
 """Default ``--min-depth``: 1 s of a 1 kHz stream (the node's ``qos.depth`` default)."""
-"""Longest single sleep, so a signal or the next /clock tick is never missed by much."""
 
 
 def message_class(msgtype: str) -> type:
