@@ -220,6 +220,42 @@ def test_the_planar_kernel_is_the_general_one_without_its_zeros():
         assert not ne_kernel.is_planar(q, qd, qdd)
 
 
+def test_the_kernels_leave_exactly_their_unwritten_rows():
+    """joint_loads zeroes UNWRITTEN (UNWRITTEN_PLANAR) itself instead of a memset of all:
+    a kernel on NaN-filled output writes every other row in full and none of those."""
+    from ergorow_ros.model import ne_kernel
+
+    rng = np.random.default_rng(9)
+    q, qd, qdd = (rng.uniform(-3, 3, (8, 50)) for _ in range(3))
+    forces = rng.uniform(-1500, 1500, (3, 50))
+    for kernel, unwritten in ((ne_kernel.loads_rows, ne_kernel.UNWRITTEN),
+                              (ne_kernel.loads_rows_planar, ne_kernel.UNWRITTEN_PLANAR)):
+        out = np.full((4, 8, 3, 50), np.nan)
+        kernel(q, qd, qdd, *forces, P, out)
+        rows = np.isnan(out.reshape(96, 50))
+        assert (rows.all(axis=1) | ~rows.any(axis=1)).all()  # a row is written in full
+        np.testing.assert_array_equal(np.flatnonzero(rows.all(axis=1)), unwritten)
+
+
+def test_blocks_give_the_one_block_numbers():
+    """Above one kernel block the rows go through a reused buffer and the output is not
+    memset: the same numbers, bit for bit, as block-sized calls on the same rows."""
+    rng = np.random.default_rng(10)
+    n = newton_euler._BLOCK + 777
+    q, qd, qdd, seat, fy, fz = random_motion(rng, n)
+    for planar in (False, True):
+        if planar:
+            for a in (q, qd, qdd):
+                a[:, [5, 7]] = 0.0
+        whole = joint_loads(q, qd, qdd, seat, fy, fz, P)
+        cut = newton_euler._BLOCK - 5
+        parts = [joint_loads(q[sl], qd[sl], qdd[sl], seat[sl], fy[sl], fz[sl], P)
+                 for sl in (slice(0, cut), slice(cut, None))]
+        for name in ('moments', 'forces', 'points', 'relative_omega'):
+            np.testing.assert_array_equal(
+                getattr(whole, name), np.concatenate([getattr(x, name) for x in parts]))
+
+
 def test_missing_forces_make_the_same_moments_nan_in_both_routes():
     """A NaN force (a stalled stream) reaches the loads that depend on it alike; the
     components that vanish by the arms' symmetry stay 0 in the kernel (NaN x 0 in the

@@ -35,6 +35,26 @@ from ergorow_ros.model import kernel
 from ergorow_ros.model.params import SegmentParams
 
 
+def _rows(*entries: tuple) -> np.ndarray:
+    """Rows of ``out.reshape(96, n)`` (``out`` of shape (4, 8, 3, n)) named by index tuples."""
+    mask = np.zeros((4, 8, 3), bool)
+    for entry in entries:
+        mask[entry] = True
+    return np.flatnonzero(mask)
+
+
+_ALL = slice(None)
+UNWRITTEN = _rows((0, slice(4), slice(1, None)), (1, slice(4), 0), (2, 0),
+                  (2, slice(1, 5), 0), (2, 6, 0), (3, slice(4), slice(1, None)))
+"""What :func:`loads_rows` leaves to the caller, zero by the symmetry: the sagittal joints'
+y, z moments, x forces and y, z rates, the ankle point (the origin) and the x of the
+sagittal joint points and the right shoulder."""
+UNWRITTEN_PLANAR = _rows((0, _ALL, slice(1, None)), (1, _ALL, 0), (2, 0), (2, _ALL, 0),
+                         (3, _ALL, slice(1, None)))
+"""What :func:`loads_rows_planar` leaves to the caller: every y, z moment and rate, every x
+force and point coordinate, the ankle point."""
+
+
 def _cross(a: Sequence, b: Sequence) -> tuple:
     """The cross product of two vectors given as three components (rows)."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
@@ -76,7 +96,7 @@ def loads_rows(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: np.ndarr
         velocities: joints on axis 1 in the order of
         :data:`~ergorow_ros.model.newton_euler.NE_JOINTS`, components x, y, z on axis 2.
         Entries that are zero by the symmetry (the sagittal joints' x forces, y and z
-        moments, ...) are not written.
+        moments, ...) are not written: the rows :data:`UNWRITTEN` of ``out.reshape(96, n)``.
     """
     m5, m6 = p.m[4:]
     r5, r6 = p.r[4:]
@@ -94,39 +114,43 @@ def loads_rows(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: np.ndarr
     f5 = (h5 * (r5 * acc5[0]), h5 * (a_sy + r5 * acc5[1]), h5 * (a_sz + r5 * acc5[2]))
     f6 = (h6 * (ex + r6 * acc6[0]), h6 * (ey5 + r6 * acc6[1]), h6 * (ez5 + r6 * acc6[2]))
     hy, hz = -0.5 * handle_fy, -0.5 * handle_fz  # the handle's force on one hand
-    F_el = (f6[0], f6[1] - hy, f6[2] - hz)
     c6 = _cross(u6, f6)
     h6x = (u6[1] * hz - u6[2] * hy, -u6[0] * hz, u6[0] * hy)   # u6 x (0, hy, hz)
-    M_el = [0.5 * n6[k] + r6 * c6[k] - l6 * h6x[k] for k in range(3)]
-    F_sh = (f5[0] + F_el[0], f5[1] + F_el[1], f5[2] + F_el[2])
+    M_el, F_el = moments[5], forces[5]  # computed in place: out's rows are the results
+    for k in range(3):
+        np.subtract(0.5 * n6[k] + r6 * c6[k], l6 * h6x[k], out=M_el[k])
+    np.copyto(F_el[0], f6[0])
+    np.subtract(f6[1], hy, out=F_el[1])
+    np.subtract(f6[2], hz, out=F_el[2])
+    M_sh, F_sh = moments[4], forces[4]
+    np.add(f5, F_el, out=F_sh)
     c5 = _cross(u5, f5)
     e5 = _cross(u5, F_el)
-    M_sh = [0.5 * n5[k] + r5 * c5[k] + M_el[k] + l5 * e5[k] for k in range(3)]
-    moments[4] = M_sh
-    moments[5] = M_el
-    moments[6, 0], moments[6, 1], moments[6, 2] = M_sh[0], -M_sh[1], -M_sh[2]
-    moments[7, 0], moments[7, 1], moments[7, 2] = M_el[0], -M_el[1], -M_el[2]
-    forces[4] = F_sh
-    forces[5] = F_el
-    forces[6, 0], forces[6, 1:] = -F_sh[0], F_sh[1:]
-    forces[7, 0], forces[7, 1:] = -F_el[0], F_el[1:]
+    for k in range(3):
+        np.add(0.5 * n5[k] + r5 * c5[k] + M_el[k], l5 * e5[k], out=M_sh[k])
+    moments[6, 0], moments[7, 0] = M_sh[0], M_el[0]  # the left arm: the mirror image
+    np.negative(M_sh[1:], out=moments[6, 1:])
+    np.negative(M_el[1:], out=moments[7, 1:])
+    np.negative(F_sh[0], out=forces[6, 0])
+    np.negative(F_el[0], out=forces[7, 0])
+    forces[6, 1:], forces[7, 1:] = F_sh[1:], F_el[1:]
     elbow = points[5]
-    elbow[0] = l5 * u5[0]
-    elbow[1] = shoulder[0] + l5 * u5[1]
-    elbow[2] = shoulder[1] + l5 * u5[2]
-    points[7, 0] = -elbow[0]
+    np.multiply(l5, u5[0], out=elbow[0])
+    np.add(shoulder[0], l5 * u5[1], out=elbow[1])
+    np.add(shoulder[1], l5 * u5[2], out=elbow[2])
+    np.negative(elbow[0], out=points[7, 0])
     points[7, 1:] = elbow[1:]
     # trunk, pelvis, thigh, shank: planar, carrying both arms (0, 2 Fy, 2 Fz), (2 Mx, 0, 0)
     _trunk_and_legs(chain, 2.0 * F_sh[1], 2.0 * F_sh[2], 2.0 * M_sh[0], qdd, seat_fz, p,
                     moments, forces)
     relative[0, 0] = qd[0]
-    relative[1:4, 0] = qd[1:4] - qd[0:3]
-    relative[4, 0] = relative[6, 0] = w5[0] - qd[3]
+    np.subtract(qd[1:4], qd[0:3], out=relative[1:4, 0])
+    np.subtract(w5[0], qd[3], out=relative[4, 0])
     relative[4, 1], relative[4, 2] = w5[1], w5[2]
-    relative[6, 1], relative[6, 2] = -w5[1], -w5[2]
-    relative[5, 0] = relative[7, 0] = w6[0] - w5[0]
-    relative[5, 1], relative[5, 2] = w6[1] - w5[1], w6[2] - w5[2]
-    relative[7, 1], relative[7, 2] = w5[1] - w6[1], w5[2] - w6[2]
+    for k in range(3):
+        np.subtract(w6[k], w5[k], out=relative[5, k])
+    relative[6, 0], relative[7, 0] = relative[4, 0], relative[5, 0]  # the mirror image
+    np.negative(relative[4:6, 1:], out=relative[6:8, 1:])  # (a - b = -(b - a) exactly)
 
 
 def is_planar(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> bool:
@@ -143,7 +167,7 @@ def loads_rows_planar(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: n
     :func:`loads_rows` is an exact zero there and every term kept is computed in the same
     order, so both give the same numbers (zeros possibly of the other sign): the planar
     sagittal arms of the 2D model and of the flare-0 reconstruction, at a third of the
-    arithmetic of the arms.
+    arithmetic of the arms. The rows it does not write are :data:`UNWRITTEN_PLANAR`.
     """
     m5, m6 = p.m[4:]
     r5, r6 = p.r[4:]
@@ -244,11 +268,10 @@ def _trunk_and_legs(chain: _Chain, Fy: np.ndarray, Fz: np.ndarray, Mx: np.ndarra
         else:
             fy = mass * (point_acc[0] + com * ey[k])
             fz = mass * (point_acc[1] + com * ez[k] + g)
-        Mx = (inertia * qdd[k] + com * (cy[k] * fz - cz[k] * fy) + Mx
-              + child * (cy[k] * Fz - cz[k] * Fy))
-        Fy = fy + Fy
-        Fz = fz + Fz
+        Mx = np.add(inertia * qdd[k] + com * (cy[k] * fz - cz[k] * fy) + Mx,
+                    child * (cy[k] * Fz - cz[k] * Fy), out=moments[k, 0])
+        Fy = np.add(fy, Fy, out=forces[k, 1])
         if k == 2:
-            Fz = Fz - seat_fz
-        moments[k, 0] = Mx
-        forces[k, 1], forces[k, 2] = Fy, Fz
+            Fz = np.subtract(fz + Fz, seat_fz, out=forces[k, 2])
+        else:
+            Fz = np.add(fz, Fz, out=forces[k, 2])

@@ -215,14 +215,24 @@ def joint_loads(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
     p = params_or_paper(params)
     shape = q.shape[:-1]
     forces = [f.reshape(-1) for f in check_forces(seat_fz, handle_fy, handle_fz, shape)]
-    states = [np.ascontiguousarray(a.reshape(-1, 8).T) for a in (q, qd, qdd)]
-    n = states[0].shape[1]
-    out = np.zeros((4, 8, 3, n))
-    planar = ne_kernel.is_planar(*states)
-    kernel = ne_kernel.loads_rows_planar if planar else ne_kernel.loads_rows
-    for lo in range(0, n, _BLOCK):
-        sl = slice(lo, lo + _BLOCK)
-        kernel(*(a[:, sl] for a in states), *(f[sl] for f in forces), p, out[..., sl])
+    states = [a.reshape(-1, 8) for a in (q, qd, qdd)]
+    n = states[0].shape[0]
+    planar = ne_kernel.is_planar(*(a.T for a in states))
+    kernel, zeros = ((ne_kernel.loads_rows_planar, ne_kernel.UNWRITTEN_PLANAR) if planar
+                     else (ne_kernel.loads_rows, ne_kernel.UNWRITTEN))
+    if n <= _BLOCK:  # one block (a node's step): rows transposed once, zeros from calloc
+        out = np.zeros((4, 8, 3, n))
+        kernel(*(np.ascontiguousarray(a.T) for a in states), *forces, p, out)
+    else:  # each block's rows into one buffer, reused (stays in cache); no memset of out
+        out = np.empty((4, 8, 3, n))
+        out.reshape(96, n)[zeros] = 0.0
+        rows = np.empty((3, 8, _BLOCK))
+        for lo in range(0, n, _BLOCK):
+            sl = slice(lo, lo + _BLOCK)
+            block = rows[:, :, :len(states[0][sl])]
+            for a, b in zip(states, block, strict=True):
+                np.copyto(b, a[sl].T)
+            kernel(*block, *(f[sl] for f in forces), p, out[..., sl])
     return JointLoads(*(np.moveaxis(out[k], -1, 0).reshape(*shape, 8, 3) for k in range(4)))
 
 
