@@ -113,12 +113,14 @@ def loads_rows(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: np.ndarr
     h5, h6 = 0.5 * m5, 0.5 * m6
     f5 = (h5 * (r5 * acc5[0]), h5 * (a_sy + r5 * acc5[1]), h5 * (a_sz + r5 * acc5[2]))
     f6 = (h6 * (ex + r6 * acc6[0]), h6 * (ey5 + r6 * acc6[1]), h6 * (ez5 + r6 * acc6[2]))
+    del acc5, acc6, ex, ey5, ez5  # free temporaries early: their buffers come back hot
     hy, hz = -0.5 * handle_fy, -0.5 * handle_fz  # the handle's force on one hand
     c6 = _cross(u6, f6)
     h6x = (u6[1] * hz - u6[2] * hy, -u6[0] * hz, u6[0] * hy)   # u6 x (0, hy, hz)
     M_el, F_el = moments[5], forces[5]  # computed in place: out's rows are the results
     for k in range(3):
         np.subtract(0.5 * n6[k] + r6 * c6[k], l6 * h6x[k], out=M_el[k])
+    del c6, h6x, n6
     np.copyto(F_el[0], f6[0])
     np.subtract(f6[1], hy, out=F_el[1])
     np.subtract(f6[2], hz, out=F_el[2])
@@ -128,6 +130,7 @@ def loads_rows(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: np.ndarr
     e5 = _cross(u5, F_el)
     for k in range(3):
         np.add(0.5 * n5[k] + r5 * c5[k] + M_el[k], l5 * e5[k], out=M_sh[k])
+    del c5, e5, n5, f5, f6, u6
     moments[6, 0], moments[7, 0] = M_sh[0], M_el[0]  # the left arm: the mirror image
     np.negative(M_sh[1:], out=moments[6, 1:])
     np.negative(M_el[1:], out=moments[7, 1:])
