@@ -31,6 +31,7 @@ import os
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import argparse
+from collections.abc import Sequence
 from datetime import date
 import json
 from pathlib import Path
@@ -192,9 +193,10 @@ def relay_baseline(seconds: float) -> float:
         stop(relay)
 
 
-def start_nodes(count: int, hosting: str, out: Path) -> list[subprocess.Popen]:
+def start_nodes(count: int, hosting: str, out: Path,
+                params: Sequence[str] = ()) -> list[subprocess.Popen]:
     node = str(BIN / 'ergorow_node')
-    common = ['-p', f'record.path:={out}']
+    common = ['-p', f'record.path:={out}', *(a for p in params for a in ('-p', p))]
     if hosting == 'shared':
         ergometers = ','.join(ns.strip('/') for ns in namespaces(count))
         return [subprocess.Popen([node, '--ergometers', ergometers, '--ros-args', *common],
@@ -226,11 +228,13 @@ def read_bag(bag: Path, ns: str) -> dict:
             'torque_rows': counts.get(f'{ns}/joint_torques', 0)}
 
 
-def configuration(count: int, hosting: str, seconds: float) -> dict:
-    """One run: nodes up, publish, stop the nodes, read their bags."""
+def configuration(count: int, hosting: str, seconds: float,
+                  params: Sequence[str] = ()) -> dict:
+    """One run: nodes up (``params``: extra ``name:=value`` parameters), publish, stop
+    the nodes, read their bags."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        nodes = start_nodes(count, hosting, out)
+        nodes = start_nodes(count, hosting, out, params)
         try:
             run = publish(count, seconds, nodes)
             time.sleep(2.5)  # the last steps, then one more /diagnostics
@@ -255,10 +259,12 @@ def configuration(count: int, hosting: str, seconds: float) -> dict:
             'torque_rows': sum(p['torque_rows'] for p in per.values())}
 
 
-def report(relay: list[float], runs: list[dict], seconds: float, loads: list[str]) -> str:
+def report(relay: list[float], runs: list[dict], seconds: float, loads: list[str],
+           params: Sequence[str] = ()) -> str:
     from bench.common import machine
 
     lines = [f'Machine: {machine()}', f'load: {loads[0]} at start, {loads[-1]} at end',
+             f"node parameters: {' '.join(params) if params else 'the defaults'}",
              f'bare rclpy relay, 1 ergometer (2200 msg/s in and out): '
              f"{', '.join(f'{c:.2f}' for c in relay)} core",
              f'{seconds:.0f} s per configuration; recording on; latency = publish - stamp, '
@@ -287,6 +293,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--seconds', type=float, default=30.0, help='publishing per run')
     parser.add_argument('--relay-seconds', type=float, default=15.0)
     parser.add_argument('--domain', type=int, default=80, help='ROS_DOMAIN_ID of the run')
+    parser.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='a node parameter for every run, e.g. estimator.mode:=fixed '
+                        '(repeatable)')
     parser.add_argument('--write', action='store_true',
                         help='append the table to docs/benchmarks.md')
     parser.add_argument('--sensors', type=int, help=argparse.SUPPRESS)
@@ -310,12 +319,12 @@ def main(argv: list[str] | None = None) -> None:
         for hosting in hostings:
             if count == 1 and hosting == 'shared' and args.hosting == 'both':
                 continue  # one ergometer: the same thing
-            runs.append(configuration(count, hosting, args.seconds))
+            runs.append(configuration(count, hosting, args.seconds, args.param))
             print(json.dumps({k: v for k, v in runs[-1].items()}), flush=True)
             loads.append(load())
     relay.append(relay_baseline(args.relay_seconds))
     loads.append(load())
-    text = report(relay, runs, args.seconds, loads)
+    text = report(relay, runs, args.seconds, loads, args.param)
     print(text)
     if args.write:
         command = ' '.join(['.venv/bin/python -m bench.bench_node', *sys.argv[1:]]).replace(
