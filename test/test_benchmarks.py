@@ -19,7 +19,7 @@ SMALLEST = {
     'bench_rerun': ['--seconds', '2', '--live-s', '0.5'],
     'bench_accuracy': ['--strokes', '1', '--seeds', '1'],
     'bench_node': ['--ergometers', '1,2', '--hosting', 'shared', '--seconds', '2',
-                   '--relay-seconds', '1'],
+                   '--relay-seconds', '1', '--param', 'output.period_s:=0.05'],
 }
 EXPECT = {
     'bench_model': 'joint_loads (kernel), one batch call',
@@ -27,8 +27,9 @@ EXPECT = {
     'bench_process': 'rerun adds',
     'bench_rerun': 'live: log_live',
     'bench_accuracy': 'Selection at lag 60 ms',
-    'bench_node': '| 2 | one process |',
+    'bench_node': ('| 2 | one process |', 'node parameters: output.period_s:=0.05'),
 }
+"""What each one's output must hold: a line, or lines."""
 
 ELSEWHERE = {
     'bench_estimation': 'test_estimation_adaptive.py',
@@ -55,4 +56,6 @@ def test_benchmark_runs(name):
     done = subprocess.run([sys.executable, '-m', f'bench.{name}', *args], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    assert EXPECT[name] in done.stdout, done.stdout[-3000:]
+    expected = EXPECT[name] if isinstance(EXPECT[name], tuple) else (EXPECT[name],)
+    for text in expected:
+        assert text in done.stdout, done.stdout[-3000:]
