@@ -1,16 +1,22 @@
 """Cost of the Rerun logging: offline ``log_results`` against ``paper_torques``, and live load.
 
-Run: ``.venv/bin/python -m bench.bench_rerun [--seconds 60] [--live-s 5]``. Offline: 60 s of
+Run: ``.venv/bin/python -m bench.bench_rerun [--seconds 60] [--live-s 5] [--footer-rows
+200000]``. Offline: 60 s of
 a 200 Hz stroke-like motion (12 000 samples, all series and the full-rate 3D rower,
 Newton-Euler moments included) logged to an .rrd, as a ratio to computing the paper torques of the
 same arrays. Wall time is what ``ergorow process`` waits for; CPU time adds Rerun's
 background encoder and writer threads. Live: 5 s fed one sample at a time at 200 Hz in real
 time; the CPU load is the process CPU time over the wall time, minus the same loop without
-logging.
+logging. Footer: what Rerun's ``FileSink`` keeps for the footer it writes at the end (the
+chunk manifest), in Rerun alone: a fresh process logs ``--footer-rows`` and ten times as
+many scalar rows in sends (chunks) of 2 000, waiting after each send until it is written,
+with and without the footer; its resident set at the end.
 """
 
 import argparse
 import os
+import subprocess
+import sys
 
 os.environ.setdefault('OMP_NUM_THREADS', '1')
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
@@ -57,11 +63,54 @@ def cpu_load(feed, seconds: float, rate_hz: float) -> float:
     return (time.process_time() - cpu0) / (time.perf_counter() - wall0)
 
 
+FOOTER_SEND_ROWS = 2000
+"""Rows per send (one chunk each) of the footer measure."""
+
+
+def footer_child(footer: bool, rows: int) -> None:
+    """Log ``rows`` scalar rows to an .rrd, each send written before the next; print VmRSS."""
+    import rerun as rr
+
+    with tempfile.TemporaryDirectory() as tmp:
+        rec = rr.RecordingStream('footer', recording_id='footer')
+        rec.set_sinks(rr.FileSink(str(Path(tmp) / 'f.rrd'), write_footer=footer))
+        for start in range(0, rows, FOOTER_SEND_ROWS):
+            stamps = (np.arange(start, start + FOOTER_SEND_ROWS) * 5_000_000)
+            rec.send_columns('/x', indexes=[rr.TimeColumn('t', timestamp=stamps.astype(
+                'datetime64[ns]'))], columns=rr.Scalars.columns(
+                scalars=np.ones(FOOTER_SEND_ROWS)))
+            rec.flush()
+        with open('/proc/self/status') as f:
+            print(next(int(line.split()[1]) for line in f if line.startswith('VmRSS')))
+
+
+def footer_memory(rows: int) -> list[str]:
+    """Resident set after ``rows`` and ``10 rows`` logged, with and without the footer."""
+    lines = []
+    for footer in (True, False):
+        kb = [int(subprocess.run(
+            [sys.executable, '-m', 'bench.bench_rerun', '--footer-child', str(int(footer)),
+             str(n)], check=True, capture_output=True, text=True).stdout.split()[-1])
+            for n in (rows, 10 * rows)]
+        chunks = 9 * rows // FOOTER_SEND_ROWS
+        lines.append(f'  footer {"on " if footer else "off"}: {kb[0] / 1024:.1f} MB after '
+                     f'{rows} rows, {kb[1] / 1024:.1f} MB after {10 * rows}: '
+                     f'{(kb[1] - kb[0]) * 1024 / chunks:.0f} bytes per chunk '
+                     f'({FOOTER_SEND_ROWS} rows)')
+    return lines
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--seconds', type=float, default=60.0, help='offline recording length')
     parser.add_argument('--live-s', type=float, default=5.0, help='live logging duration')
+    parser.add_argument('--footer-rows', type=int, default=200_000,
+                        help='rows of the footer measure (and ten times as many)')
+    parser.add_argument('--footer-child', nargs=2, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.footer_child:
+        footer_child(bool(args.footer_child[0]), args.footer_child[1])
+        return
     seconds, rate_hz, live_s = args.seconds, 200.0, args.live_s
     stamp, q, qd, qdd, seat, fy, fz = stroke_arrays(seconds, rate_hz)
     n = stamp.shape[0]
@@ -100,6 +149,9 @@ def main(argv: list[str] | None = None) -> None:
     print(f'  same, process CPU (all threads):      {cpu_rerun * 1e3:8.1f} ms')
     print(f'live: log_live per sample at {rate_hz:.0f} Hz for {live_s:.0f} s, 3D at 30 Hz: '
           f'{100 * (live - base):.1f} % of one core (feeding loop alone {100 * base:.1f} %)')
+    print(f'footer: resident set of Rerun alone, sends of {FOOTER_SEND_ROWS} scalar rows, '
+          'each written before the next')
+    print('\n'.join(footer_memory(args.footer_rows)))
 
 
 if __name__ == '__main__':

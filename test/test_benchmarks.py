@@ -16,7 +16,7 @@ SMALLEST = {
     'bench_model': ['--n', '300', '--rounds', '1'],
     'bench_step': ['--steps', '30', '--rounds', '1', '--baseline', 'HEAD', '--config', 'adaptive'],
     'bench_process': ['--strokes', '1', '--repeat', '1'],
-    'bench_rerun': ['--seconds', '2', '--live-s', '0.5'],
+    'bench_rerun': ['--seconds', '2', '--live-s', '0.5', '--footer-rows', '4000'],
     'bench_accuracy': ['--strokes', '1', '--seeds', '1'],
     'bench_node': ['--ergometers', '1,2', '--hosting', 'shared', '--seconds', '2',
                    '--relay-seconds', '1', '--param', 'output.period_s:=0.05'],
@@ -25,7 +25,7 @@ EXPECT = {
     'bench_model': 'joint_loads (kernel), one batch call',
     'bench_step': 'step (feed + pop + track + encode)',
     'bench_process': 'rerun adds',
-    'bench_rerun': 'live: log_live',
+    'bench_rerun': ('live: log_live', 'footer off: '),
     'bench_accuracy': 'Selection at lag 60 ms',
     'bench_node': ('| 2 | one process |', 'node parameters: output.period_s:=0.05'),
 }
