@@ -266,9 +266,9 @@ def run_process(argv: Sequence[str]) -> int:
                         'per second of sensor time, Hz; 0 = no markers')
     p.add_argument('--no-rerun', action='store_true', help='do not write the .rrd')
     p.add_argument('--no-rrd-footer', action='store_true',
-                   help="end the .rrd without Rerun's chunk manifest, which Rerun keeps in "
-                        'memory until the end (about 2.6 MB per minute of data); for long '
-                        'sessions (docs/benchmarks.md)')
+                   help="end the .rrd without Rerun's chunk manifest: with it Rerun's file "
+                        'sink grows in memory until the end (about 2.6 MB per minute of '
+                        'data); for long sessions (docs/benchmarks.md)')
     p.add_argument('--rerun-spawn', action='store_true',
                    help='also open a Rerun viewer (bound to 127.0.0.1) on the results')
     p.add_argument('--rerun-connect', metavar='URL', default=None,

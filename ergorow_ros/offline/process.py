@@ -546,8 +546,8 @@ def process_bag(bag_path: str | Path, out_dir: str | Path, *,
     ``compression`` the output bag's chunk compression (``'zstd'``, ``'lz4'`` or None).
     ``keep_results`` keeps every row in :attr:`ProcessSummary.results` (memory grows with
     the bag, about 0.5 kB a row); ``ergorow process`` does not. ``rrd_footer`` ends the
-    .rrd with Rerun's chunk manifest, which Rerun holds in memory until the end
-    (:func:`~ergorow_ros.viz.rerun_sinks.make_sinks`).
+    .rrd with Rerun's chunk manifest; with it Rerun's file sink grows in memory until the
+    end (:func:`~ergorow_ros.viz.rerun_sinks.make_sinks`).
 
     A wrench topic of another type than WrenchStamped is neither fed (its force is missing)
     nor copied, and is listed in ``problems``.

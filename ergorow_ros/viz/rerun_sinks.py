@@ -71,10 +71,11 @@ def make_sinks(rrd_path: str | Path | None = None, spawn: bool = False,
         Write an .rrd file there (overwritten; its directory must exist).
     rrd_footer : bool
         End the file with Rerun's footer, a manifest of every chunk for random access.
-        Rerun keeps that manifest in memory until the file closes, so it grows with the
-        recording (about 2.6 MB per minute of ``ergorow process`` data, docs/benchmarks.md);
-        without it the file is still a valid .rrd that the viewer and ``RrdReader.stream``
-        read, and ``rerun rrd optimize`` can add the footer afterwards.
+        With it the file sink's memory grows with the recording until the file closes
+        (about 2.6 MB per minute of ``ergorow process`` data, more than the manifest's own
+        0.4 kB a chunk, docs/benchmarks.md); without it the file is still a valid .rrd
+        that the viewer and ``RrdReader.stream`` read, and ``rerun rrd optimize`` can add
+        the footer afterwards.
     spawn : bool
         Start a native viewer on ``127.0.0.1:9876`` (:func:`spawn_viewer`) and stream to it.
     connect_url : str, optional
