@@ -119,6 +119,9 @@ class BagReader:
             if unknown:
                 raise ParameterError('topics', unknown, f'must be among {sorted(self.topics)}')
         streams = [_file_messages(scan, topics) for scan in self.scans]
+        if len(streams) == 1:  # one file is in log-time order already: no merge to pay for
+            yield from streams[0]
+            return
         yield from heapq.merge(*streams, key=lambda m: m.log_time_ns)
 
 
