@@ -92,7 +92,7 @@ def loads_rows(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, seat_fz: np.ndarr
     q, qd, qdd : (8, n) rows of the coordinates (rad), rates (rad/s), accelerations.
     seat_fz, handle_fy, handle_fz : (n,) forces in the topic convention, N.
     p : segment parameters.
-    out : (4, 8, 3, n) zeros, filled with moments, forces, points and relative angular
+    out : (4, 8, 3, n), filled with moments, forces, points and relative angular
         velocities: joints on axis 1 in the order of
         :data:`~ergorow_ros.model.newton_euler.NE_JOINTS`, components x, y, z on axis 2.
         Entries that are zero by the symmetry (the sagittal joints' x forces, y and z
