@@ -126,6 +126,14 @@ def run(steps: int, config: str = 'fixed') -> dict[str, list[float]]:
     return {k: float(np.median(v)) for k, v in times.items()}
 
 
+def worker(steps: int, config: str, env: dict[str, str] | None = None) -> dict[str, float]:
+    """One round of :func:`run` in a subprocess (``env``: e.g. another package's path)."""
+    done = subprocess.run([sys.executable, __file__, '--worker', '--steps', str(steps),
+                           '--config', config], env=env, check=True, capture_output=True,
+                          text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def baseline(rev: str, steps: int, rounds: int, config: str) -> list[dict[str, float]]:
     """:func:`run` on the package of git revision ``rev``, in a subprocess per round."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -133,13 +141,7 @@ def baseline(rev: str, steps: int, rounds: int, config: str) -> list[dict[str, f
                                  check=True, capture_output=True).stdout
         subprocess.run(['tar', '-x', '-C', tmp], input=archive, check=True)
         env = {**os.environ, 'PYTHONPATH': tmp}
-        out = []
-        for _ in range(rounds):
-            done = subprocess.run([sys.executable, __file__, '--worker', '--steps', str(steps),
-                                   '--config', config],
-                                  env=env, check=True, capture_output=True, text=True)
-            out.append(json.loads(done.stdout.strip().splitlines()[-1]))
-        return out
+        return [worker(steps, config, env) for _ in range(rounds)]
 
 
 def span(values: list[float], fmt: str = '{:.3f}') -> str:
@@ -166,10 +168,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f'{load()} at start')
     rounds, base = [], []
     for _ in range(args.rounds):  # interleaved with the baseline's rounds
-        done = subprocess.run([sys.executable, __file__, '--worker', '--steps',
-                               str(args.steps), '--config', args.config], check=True,
-                              capture_output=True, text=True)
-        rounds.append(json.loads(done.stdout.strip().splitlines()[-1]))
+        rounds.append(worker(args.steps, args.config))
         if args.baseline:
             base += baseline(args.baseline, args.steps, 1, args.config)
     step = [sum(r[k] for k in PARTS[1:]) for r in rounds]

@@ -556,8 +556,9 @@ def step_all(nodes: Sequence[ErgorowNode]) -> None:
                 results.append(Results.empty())
     for node, res in zip(nodes, results, strict=True):
         node.publish_results(res)
-    due = [node for node in nodes if node.pipeline.next_update_ns is not None]
-    oldest = min(due, key=lambda node: node.pipeline.next_update_ns) if due else None
+    due = {node: node.pipeline.next_update_ns for node in nodes}
+    due = {node: stamp for node, stamp in due.items() if stamp is not None}
+    oldest = min(due, key=due.get, default=None)
     for node in nodes:  # one window update per step in all, the oldest first
         node.after_publishing(started, updates=int(node is oldest))
 

@@ -24,6 +24,7 @@ import numpy as np
 from ergorow_ros.errors import ParameterError, ShapeError
 from ergorow_ros.estimation.adaptive import (
     AdaptiveFilter,
+    BandwidthTracker,
     BandwidthUpdate,
     ChannelBandwidth,
     snapshot,
@@ -528,18 +529,22 @@ class Pipeline:
         """
         done = 0
         while most is None or done < most:
-            waiting = [t for t in self._trackers().values() if t.next_pending_ns is not None]
-            if not waiting:
+            tracker = self._oldest_pending()
+            if tracker is None:
                 return
-            min(waiting, key=lambda t: t.next_pending_ns).run_pending(most=1)
+            tracker.run_pending(most=1)
             done += 1
 
     @property
     def next_update_ns(self) -> int | None:
         """Lattice stamp of the oldest window update not computed yet (None: none)."""
-        stamps = [t.next_pending_ns for t in self._trackers().values()
-                  if t.next_pending_ns is not None]
-        return min(stamps) if stamps else None
+        tracker = self._oldest_pending()
+        return None if tracker is None else tracker.next_pending_ns
+
+    def _oldest_pending(self) -> BandwidthTracker | None:
+        """The tracker whose oldest pending update is the oldest of all (None: none)."""
+        waiting = [t for t in self._trackers().values() if t.next_pending_ns is not None]
+        return min(waiting, key=lambda t: t.next_pending_ns, default=None)
 
     def _trackers(self) -> dict:
         out = dict(self._sync.trackers)
